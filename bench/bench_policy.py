@@ -1,0 +1,162 @@
+"""Seq2Seq vs LeRobot ACT on CPU: planning latency and training throughput, in one run.
+
+(1) Planning latency: Seq2Seq encodes a 30-step exploration and decodes M = 50 via-points (batch 1) vs
+    ACT's `predict_action_chunk` for a 50-step chunk on the same 18-D input (ACT at its default size,
+    the 18-D vector given as `observation.environment_state`, which ACT needs when it has no camera).
+(2) Training throughput on a 50-episode dataset at equal batch size: samples/s of LeRobot's dataloader
+    alone (each policy's own windows), of the model step alone (forward + backward + AdamW) and of both
+    together (loader + step, the way lerobot-train runs them with num_workers=0).
+
+Usage: HF_HUB_OFFLINE=1 python bench/bench_policy.py [--batch-size 64] [--act-steps 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
+from lerobot.policies.act.configuration_act import ACTConfig
+from lerobot.policies.act.modeling_act import ACTPolicy
+from lerobot.policies.factory import make_policy, make_pre_post_processors
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from lerobot_seq2seq import Seq2SeqConfig  # noqa: E402
+from tests.policy.synthetic import make_episodes, write_dataset  # noqa: E402
+
+
+def timeit(fn, repeats: int, warmup: int = 3) -> float:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def act_policy(meta: LeRobotDatasetMetadata | None = None) -> ACTPolicy:
+    cfg = ACTConfig(device="cpu", chunk_size=50, n_action_steps=50, pretrained_backbone_weights=None)
+    cfg.input_features = {OBS_ENV_STATE: PolicyFeature(FeatureType.ENV, (18,))}
+    cfg.output_features = {ACTION: PolicyFeature(FeatureType.ACTION, (6,))}
+    return ACTPolicy(cfg)
+
+
+def delta(cfg, fps: int, keys: list[str]) -> dict[str, list[float]]:
+    out = {}
+    if cfg.observation_delta_indices is not None:
+        out = {k: [i / fps for i in cfg.observation_delta_indices] for k in keys}
+    out[ACTION] = [i / fps for i in cfg.action_delta_indices]
+    return out
+
+
+def loader_rate(ds: LeRobotDataset, batch_size: int, n_batches: int) -> float:
+    dl = torch.utils.data.DataLoader(ds, batch_size=batch_size, shuffle=True, num_workers=0)
+    it = iter(dl)
+    next(it)
+    t = time.perf_counter()
+    for _ in range(n_batches):
+        next(it)
+    return n_batches * batch_size / (time.perf_counter() - t)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--batch-size", type=int, default=64)
+    ap.add_argument("--act-steps", type=int, default=2, help="timed ACT training steps (~5 s each here)")
+    ap.add_argument("--seq2seq-steps", type=int, default=10)
+    ap.add_argument("--batches", type=int, default=4, help="timed dataloader batches per policy")
+    args = ap.parse_args()
+    torch.manual_seed(0)
+    B = args.batch_size
+
+    # ---- (1) planning latency -------------------------------------------------------------------------
+    tmp = Path(tempfile.mkdtemp())
+    root = tmp / "door_like"
+    write_dataset(root, make_episodes(50, seed=0, T=30, M=36))  # door-sized episodes: 30 + 36 frames
+    meta = LeRobotDatasetMetadata("local/synthetic", root=root)
+    cfg = Seq2SeqConfig(device="cpu", max_exploration_steps=30, max_skill_steps=50)
+    s2s = make_policy(cfg, ds_meta=meta).eval()
+    obs, act = torch.randn(1, 30, 18), torch.randn(1, 30, 6) * 0.01
+    lengths = torch.tensor([30])
+    with torch.inference_mode():
+        t_s2s = timeit(lambda: s2s.plan_from_exploration(obs, act, lengths), repeats=30)
+        act_pol = act_policy().eval()
+        batch_act = {OBS_ENV_STATE: torch.randn(1, 18)}
+        t_act = timeit(lambda: act_pol.predict_action_chunk(batch_act), repeats=30)
+    n_s2s = sum(p.numel() for p in s2s.parameters())
+    n_act = sum(p.numel() for p in act_pol.parameters())
+    print("== planning latency (batch 1, CPU, median of 30)")
+    print(f"seq2seq  encode T=30 + decode M=50 : {t_s2s * 1e3:7.2f} ms   ({n_s2s / 1e6:.2f} M params)")
+    print(f"ACT      predict_action_chunk 50   : {t_act * 1e3:7.2f} ms   ({n_act / 1e6:.2f} M params)")
+    print(f"ratio ACT / seq2seq                : {t_act / t_s2s:7.2f} x")
+
+    # ---- (2) training throughput ----------------------------------------------------------------------
+    print(f"\n== training throughput (50 episodes, batch {B}, CPU, torch threads {torch.get_num_threads()})")
+    rows = []
+    for name, pcfg in (
+        ("seq2seq", Seq2SeqConfig(device="cpu", max_exploration_steps=30, max_skill_steps=40)),
+        ("seq2seq anchor_frames=16", Seq2SeqConfig(device="cpu", max_exploration_steps=30, max_skill_steps=40,
+                                                   anchor_frames=16)),
+    ):  # fmt: skip
+        policy = make_policy(pcfg, ds_meta=meta)
+        pre, _ = make_pre_post_processors(pcfg, dataset_stats=meta.stats)
+        keys = [k for k in meta.features if k.startswith("observation.")]
+        ds = LeRobotDataset("local/synthetic", root=root, delta_timestamps=delta(pcfg, meta.fps, keys))
+        data_rate = loader_rate(ds, B, args.batches)
+        batch = pre(next(iter(torch.utils.data.DataLoader(ds, batch_size=B, shuffle=True))))
+        opt = torch.optim.AdamW(policy.parameters(), lr=1e-4)
+
+        def step(policy=policy, batch=batch, opt=opt) -> None:
+            loss, _ = policy.forward(batch)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+
+        t_step = timeit(step, repeats=args.seq2seq_steps, warmup=2)
+        rows.append((name, len(pcfg.observation_delta_indices), data_rate, B / t_step))
+
+    act_train = act_policy()
+    act_train.train()
+    ds_act = LeRobotDataset(
+        "local/synthetic", root=root, delta_timestamps=delta(act_train.config, meta.fps, [])
+    )  # ACT reads one observation frame and a 50-step action chunk
+    act_data = loader_rate(ds_act, B, args.batches)
+    act_batch = {
+        OBS_ENV_STATE: torch.randn(B, 18),
+        ACTION: torch.randn(B, 50, 6),
+        "action_is_pad": torch.zeros(B, 50, dtype=torch.bool),
+    }
+    opt_act = torch.optim.AdamW(act_train.parameters(), lr=1e-5)
+
+    def act_step() -> None:
+        loss, _ = act_train.forward(act_batch)
+        opt_act.zero_grad()
+        loss.backward()
+        opt_act.step()
+
+    t_act_step = timeit(act_step, repeats=args.act_steps, warmup=1)
+    rows.append(("ACT (default size)", 50, act_data, B / t_act_step))
+
+    print(f"{'policy':26s} {'window':>6s} {'loader/s':>9s} {'model/s':>9s} {'both/s':>8s}")
+    both = {}
+    for name, window, data_rate, model_rate in rows:
+        both[name] = 1 / (1 / data_rate + 1 / model_rate)
+        print(f"{name:26s} {window:6d} {data_rate:9.1f} {model_rate:9.1f} {both[name]:8.1f}")
+    ref = both["ACT (default size)"]
+    for name in both:
+        if name.startswith("seq2seq"):
+            print(f"{name} / ACT samples/s (loader + model): {both[name] / ref:.1f} x")
+    print(f"ACT model step at batch {B}: {t_act_step:.2f} s")
+
+
+if __name__ == "__main__":
+    main()

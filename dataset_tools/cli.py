@@ -1,0 +1,215 @@
+"""`seq2seq-dataset`: record, convert, validate, info, subset, push, pull (`--help` on each).
+
+Exit codes: 0 success, 1 invalid input or dataset (every problem listed), 2 bad command line,
+130 interrupted (a recording can be continued with --resume).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from dataset_tools.errors import DatasetInputError
+
+if TYPE_CHECKING:
+    from dataset_tools.hub import Remote
+
+EXAMPLES = """examples:
+  seq2seq-dataset record --env door_open --episodes 50 --seed 0 --root data/door_open
+  seq2seq-dataset convert --mapping mapping.yaml --input logs/ --root data/real_door
+  seq2seq-dataset validate data/door_open
+  seq2seq-dataset info data/door_open --plot door_open.png
+  seq2seq-dataset subset data/door_open --n 10 --seed 0 --root data/door_open_n10
+  seq2seq-dataset push data/door_open --repo-id me/door_open
+  seq2seq-dataset pull me/door_open --root data/door_open
+"""
+
+
+def _add_target(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--root", type=Path, required=True, help="dataset folder to create (must not exist)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --root")
+    p.add_argument("--repo-id", default=None, help="repo id stored with the dataset (default local/<name>)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="seq2seq-dataset",
+        description="LeRobot v3 datasets with an exploration/skill split (see docs/dataset-format.md).",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    ap.add_argument("-v", "--verbose", action="store_true", help="show LeRobot's log messages")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser(
+        "record",
+        help="roll out the sim experts into a dataset",
+        description="Roll out the sim experts into a dataset. Only successful expert episodes "
+        "are kept unless --keep-failed (then flagged success=false in meta/seq2seq_episodes.jsonl).",
+    )
+    p.add_argument("--env", required=True, help="sim env: door_open (snap_on when sim_envs provides it)")
+    p.add_argument("--episodes", type=int, required=True, help="number of episodes to keep")
+    p.add_argument("--seed", type=int, default=0, help="attempt k uses seed SEED+k (default 0)")
+    _add_target(p)
+    p.add_argument("--resume", action="store_true", help="continue an interrupted recording of --root")
+    p.add_argument("--keep-failed", action="store_true", help="keep failed expert episodes, flagged")
+    p.add_argument("--videos", action="store_true", help="also store a camera video (off by default)")
+    p.add_argument("--max-attempts", type=int, default=None, help="give up after this many rollouts")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    p = sub.add_parser(
+        "convert",
+        help="convert CSV/Parquet/NPZ/HDF5 recordings with a mapping file",
+        description="Convert a user's recordings (one CSV or Parquet per episode, one NPZ per "
+        "episode, robomimic-style HDF5) through a YAML/JSON mapping file.",
+    )
+    p.add_argument("--mapping", type=Path, required=True, help="YAML or JSON mapping file")
+    p.add_argument("--input", nargs="+", required=True, help="episode files and/or folders of them")
+    _add_target(p)
+
+    p = sub.add_parser("validate", help="check a dataset; non-zero exit listing every problem")
+    p.add_argument("root", type=Path)
+    p.add_argument("--no-load", action="store_true", help="skip the final LeRobotDataset load")
+
+    p = sub.add_parser("info", help="episodes, frames, phase lengths, success rate, hidden-state ranges")
+    p.add_argument("root", type=Path)
+    p.add_argument("--plot", type=Path, default=None, help="also write a PNG summary plot here")
+
+    p = sub.add_parser("subset", help="a new dataset of N demonstrations chosen by seed")
+    p.add_argument("src", type=Path)
+    p.add_argument("--n", type=int, required=True, help="number of demonstrations (e.g. 5, 10, 20, 50)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--include-failed", action="store_true", help="draw from failed episodes too")
+    _add_target(p)
+
+    for name, helptext in (
+        ("push", "upload a dataset to a Hub dataset repo"),
+        ("pull", "download a dataset from a Hub dataset repo"),
+    ):
+        p = sub.add_parser(name, help=helptext)
+        if name == "push":
+            p.add_argument("root", type=Path)
+            p.add_argument("--repo-id", required=True, help="owner/name on the Hub")
+            p.add_argument("--private", action="store_true")
+        else:
+            p.add_argument("repo_id", help="owner/name on the Hub")
+            p.add_argument("--root", type=Path, required=True)
+            p.add_argument("--overwrite", action="store_true")
+            p.add_argument("--revision", default=None)
+        p.add_argument(
+            "--endpoint", default=None, help="Hub endpoint (default: HF_ENDPOINT or huggingface.co)"
+        )
+        p.add_argument("--token", default=None, help="Hub token (default: HF_TOKEN / cached login)")
+        p.add_argument(
+            "--remote-dir",
+            type=Path,
+            default=None,
+            help="use a local folder as the remote instead of the Hub (<dir>/<owner>/<name>)",
+        )
+    return ap
+
+
+def _remote(args: argparse.Namespace) -> Remote:
+    from dataset_tools.hub import FolderRemote, HubRemote
+
+    if args.remote_dir is not None:
+        return FolderRemote(args.remote_dir)
+    return HubRemote(endpoint=args.endpoint, token=args.token, private=getattr(args, "private", None) or None)
+
+
+def run(args: argparse.Namespace) -> int:
+    cmd = args.command
+    if cmd == "record":
+        from dataset_tools.record import partial_path, record
+
+        try:
+            out = record(
+                args.env,
+                args.episodes,
+                args.root,
+                seed=args.seed,
+                resume=args.resume,
+                overwrite=args.overwrite,
+                keep_failed=args.keep_failed,
+                videos=args.videos,
+                max_attempts=args.max_attempts,
+                repo_id=args.repo_id,
+                progress=not args.no_progress,
+            )
+        except KeyboardInterrupt:
+            print(
+                f"\ninterrupted: the episodes saved so far are in {partial_path(args.root.absolute())} "
+                "(loadable); rerun the same command with --resume to continue",
+                file=sys.stderr,
+            )
+            return 130
+        print(f"wrote {out}")
+    elif cmd == "convert":
+        from dataset_tools.convert import convert
+
+        out = convert(args.input, args.mapping, args.root, overwrite=args.overwrite, repo_id=args.repo_id)
+        print(f"wrote {out}")
+    elif cmd == "validate":
+        from dataset_tools.validate import validate
+
+        rep = validate(args.root, load_with_lerobot=not args.no_load)
+        print(rep.table())
+        if not rep.ok:
+            print(f"\n{len(rep.problems)} problem(s):", file=sys.stderr)
+            for pr in rep.problems:
+                print(f"  - {pr}", file=sys.stderr)
+            return 1
+    elif cmd == "info":
+        from dataset_tools.info import format_summary, plot, summarize
+
+        print(format_summary(summarize(args.root)))
+        if args.plot is not None:
+            print(f"plot: {plot(args.root, args.plot)}")
+    elif cmd == "subset":
+        from dataset_tools.subset import subset
+
+        out = subset(
+            args.src,
+            args.root,
+            args.n,
+            seed=args.seed,
+            overwrite=args.overwrite,
+            include_failed=args.include_failed,
+            repo_id=args.repo_id,
+        )
+        print(f"wrote {out}")
+    elif cmd == "push":
+        from dataset_tools.hub import push
+
+        print(f"pushed to {push(args.root, args.repo_id, _remote(args))}")
+    elif cmd == "pull":
+        from dataset_tools.hub import pull
+
+        print(f"pulled into {pull(args.repo_id, args.root, _remote(args), args.revision, args.overwrite)}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if not args.verbose:
+        logging.getLogger("lerobot").setLevel(logging.WARNING)
+        os.environ.setdefault("TQDM_DISABLE", "0")
+    from dataset_tools.record import RecordError
+    from dataset_tools.writer import TargetExistsError
+
+    try:
+        return run(args)
+    except DatasetInputError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    except (TargetExistsError, FileNotFoundError, RecordError, ValueError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

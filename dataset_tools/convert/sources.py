@@ -1,0 +1,247 @@
+"""Readers of users' episode files: one table per episode (CSV, Parquet), one NPZ archive per episode, or
+robomimic-style HDF5 (data/demo_i/..., one file, many demos). Each gives `EpisodeSource`s that resolve
+mapping references to (T, k) float arrays or raise `SourceError` naming the file, episode, row and field.
+
+Rows are 0-based data rows (the CSV header is not a row).
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from dataset_tools.convert.mapping import EXTENSIONS, FORMATS, Mapping
+from dataset_tools.errors import Problem, where
+
+_INDEXED = re.compile(r"^(.*)\[(\d+)\]$")
+
+
+class SourceError(Exception):
+    def __init__(self, problem: Problem) -> None:
+        self.problem = problem
+        super().__init__(str(problem))
+
+
+class EpisodeSource:
+    """One episode of a user's recording. `name` is how the mapping's per-episode values refer to it."""
+
+    file: str
+    name: str
+
+    def columns(self) -> list[str]:
+        raise NotImplementedError
+
+    def array(self, ref: str, field: str) -> np.ndarray:
+        """(T, k) float64 for one reference."""
+        raise NotImplementedError
+
+    def get(self, refs: Any, field: str) -> np.ndarray:
+        """(T, k) float64 for a reference or a list of them, concatenated in order."""
+        items = [refs] if isinstance(refs, str) else list(refs)
+        arrays = [self.array(str(r), field) for r in items]
+        lengths = {a.shape[0] for a in arrays}
+        if len(lengths) > 1:
+            got = ", ".join(f"'{r}': {a.shape[0]}" for r, a in zip(items, arrays, strict=True))
+            raise SourceError(
+                Problem(
+                    message=f"references have different lengths ({got}), expected equal",
+                    **where(self.file, self.name, "-", field),
+                )
+            )
+        return np.concatenate(arrays, axis=1)
+
+    def _err(self, field: str, msg: str, row: object = "-") -> SourceError:
+        return SourceError(Problem(message=msg, **where(self.file, self.name, row, field)))
+
+    def _numeric(self, values: Any, ref: str, field: str) -> np.ndarray:
+        a = np.asarray(values)
+        if a.dtype.kind in "biuf":
+            return a.astype(np.float64)
+        flat = a.reshape(a.shape[0], -1) if a.ndim else a.reshape(1, 1)
+        for r in range(flat.shape[0]):
+            for v in flat[r]:
+                try:
+                    float(v)
+                except (TypeError, ValueError):
+                    raise self._err(
+                        field, f"{v!r} in '{ref}' is not a number, expected a number", r
+                    ) from None
+        return a.astype(np.float64)
+
+
+class TableSource(EpisodeSource):
+    def __init__(self, path: Path, fmt: str) -> None:
+        self.file = str(path)
+        self.name = path.stem
+        try:
+            if fmt == "csv":
+                self.df = pd.read_csv(path, dtype=str, keep_default_na=False)
+            else:
+                self.df = pd.read_parquet(path)
+        except Exception as e:  # truncated / corrupt files: pyarrow, pandas and OS errors alike
+            raise SourceError(
+                Problem(
+                    message=f"cannot read {fmt} file ({type(e).__name__}: {e}); the file may be truncated or "
+                    f"corrupt, expected a complete {fmt} table with a header",
+                    **where(path),
+                )
+            ) from None
+        self.truncated_row: int | None = None
+        if fmt == "csv" and len(self.df):
+            raw = path.read_bytes()
+            last = self.df.iloc[-1]
+            if not raw.endswith(b"\n") and (last == "").any():
+                self.truncated_row = len(self.df) - 1
+
+    def columns(self) -> list[str]:
+        return [str(c) for c in self.df.columns]
+
+    def array(self, ref: str, field: str) -> np.ndarray:
+        if ref not in self.df.columns:
+            raise self._err(field, f"missing column '{ref}'; available columns: {self.columns()}")
+        col = self.df[ref]
+        if self.truncated_row is not None and col.iloc[self.truncated_row] == "":
+            raise self._err(
+                field,
+                f"row ends early (no value in '{ref}'): the file looks truncated, expected "
+                "a complete last row",
+                self.truncated_row,
+            )
+        if col.dtype == object:
+            out = np.empty(len(col))
+            for r, v in enumerate(col.to_numpy()):
+                s = str(v).strip()
+                if s == "":
+                    raise self._err(field, f"empty cell in '{ref}', expected a number", r)
+                try:
+                    out[r] = float(s)
+                except ValueError:
+                    raise self._err(
+                        field, f"{s!r} in '{ref}' is not a number, expected a number", r
+                    ) from None
+            return out.reshape(-1, 1)
+        return self._numeric(col.to_numpy(), ref, field).reshape(-1, 1)
+
+
+class ArraySource(EpisodeSource):
+    """Named arrays: an NPZ archive or an HDF5 group (references are paths relative to the group)."""
+
+    def __init__(self, file: str, name: str, container: Any) -> None:
+        self.file = file
+        self.name = name
+        self.container = container
+
+    def columns(self) -> list[str]:
+        keys: list[str] = []
+        c = self.container
+        if hasattr(c, "visititems"):
+            c.visititems(lambda k, v: keys.append(k) if hasattr(v, "shape") else None)
+        else:
+            keys = list(c.keys())
+        return keys
+
+    def array(self, ref: str, field: str) -> np.ndarray:
+        m = _INDEXED.match(ref)
+        key, col = (m.group(1), int(m.group(2))) if m else (ref, None)
+        try:
+            raw = self.container[key]
+            a = np.asarray(raw[()] if hasattr(raw, "shape") and not isinstance(raw, np.ndarray) else raw)
+        except KeyError:
+            raise self._err(field, f"missing key '{key}'; available keys: {self.columns()}") from None
+        except Exception as e:  # corrupt member of the archive
+            msg = f"cannot read '{key}' ({type(e).__name__}: {e}); the file may be truncated"
+            raise self._err(field, msg) from None
+        if a.ndim == 1:
+            a = a.reshape(-1, 1)
+        if a.ndim != 2:
+            raise self._err(field, f"'{key}' has shape {a.shape}, expected (T,) or (T, k)")
+        if col is not None:
+            if col >= a.shape[1]:
+                raise self._err(field, f"'{ref}': column {col} out of range for shape {a.shape}")
+            a = a[:, col : col + 1]
+        return self._numeric(a, ref, field)
+
+
+def detect_format(path: Path, mapping: Mapping) -> str:
+    fmt = mapping.format or EXTENSIONS.get(path.suffix.lower())
+    if fmt is None:
+        raise SourceError(
+            Problem(
+                message=f"unknown format '{path.suffix or path.name}', expected one of {', '.join(FORMATS)} "
+                f"(extensions {', '.join(sorted(EXTENSIONS))}) or 'format:' in the mapping",
+                **where(path),
+            )
+        )
+    return fmt
+
+
+def _demo_key(name: str) -> tuple[int, str]:
+    digits = re.findall(r"\d+", name)
+    return (int(digits[-1]) if digits else -1, name)
+
+
+def expand_inputs(inputs: list[str | Path], mapping: Mapping) -> list[Path]:
+    """Files from files and folders (a folder: its files matching `episodes`, or every known extension)."""
+    files: list[Path] = []
+    for item in inputs:
+        p = Path(item)
+        if p.is_dir():
+            if mapping.episodes:
+                files += sorted(p.glob(mapping.episodes))
+            else:
+                exts = {e for e, f in EXTENSIONS.items() if mapping.format in (None, f)}
+                files += sorted(f for f in p.iterdir() if f.suffix.lower() in exts)
+        else:
+            files.append(p)
+    return files
+
+
+def iter_sources(path: Path, mapping: Mapping) -> Iterator[EpisodeSource]:
+    """The episodes in one file; `SourceError` if it cannot be opened."""
+    if not path.is_file():
+        raise SourceError(Problem(message="file not found", **where(path)))
+    fmt = detect_format(path, mapping)
+    if fmt in ("csv", "parquet"):
+        yield TableSource(path, fmt)
+    elif fmt == "npz":
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                arrays = {k: z[k] for k in z.files}
+        except Exception as e:
+            raise SourceError(
+                Problem(
+                    message=f"cannot read npz archive ({type(e).__name__}: {e}); the file may be "
+                    "truncated or corrupt, expected a complete .npz",
+                    **where(path),
+                )
+            ) from None
+        yield ArraySource(str(path), path.stem, arrays)
+    else:
+        import h5py
+
+        try:
+            f = h5py.File(path, "r")
+        except Exception as e:
+            raise SourceError(
+                Problem(
+                    message=f"cannot read HDF5 file ({type(e).__name__}: {e}); the file may be truncated or "
+                    "corrupt, expected robomimic-style data/demo_i groups",
+                    **where(path),
+                )
+            ) from None
+        with f:
+            if "data" not in f:
+                raise SourceError(
+                    Problem(
+                        message=f"no 'data' group (top-level keys: {list(f.keys())}), "
+                        "expected robomimic-style data/demo_i/...",
+                        **where(path),
+                    )
+                )
+            for name in sorted(f["data"].keys(), key=_demo_key):
+                yield ArraySource(str(path), name, f["data"][name])

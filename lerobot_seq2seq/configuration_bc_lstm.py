@@ -1,0 +1,80 @@
+"""Configuration of the BC-LSTM baseline (the paper's Table I): an LSTM over the observation history."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.configs.types import NormalizationMode
+from lerobot.optim.optimizers import AdamWConfig
+
+from dataset_tools import schema
+
+from .configuration_seq2seq import check_dataset_features, validate_state_action
+
+
+def _require(ok: bool, field_name: str, value: object, allowed: str) -> None:
+    if not ok:
+        raise ValueError(f"BCLSTMConfig.{field_name}={value!r} is invalid: expected {allowed}.")
+
+
+@PreTrainedConfig.register_subclass("bc_lstm")
+@dataclass
+class BCLSTMConfig(PreTrainedConfig):
+    """Behaviour cloning with an LSTM: a_t = f(o_1 .. o_t), trained with a mean-squared error.
+
+    Args:
+        history: number of past frames (including the current one) a training window holds; set it to
+            the longest episode so the LSTM sees the whole exploration, as at inference, where the
+            recurrent state runs from reset() on.
+        dim_model, n_layers, dropout: LSTM size.
+    """
+
+    history: int = 80
+    dim_model: int = 128
+    n_layers: int = 2
+    dropout: float = 0.1
+
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {"STATE": NormalizationMode.MEAN_STD, "ACTION": NormalizationMode.MEAN_STD}
+    )
+    optimizer_lr: float = 1e-3
+    optimizer_weight_decay: float = 1e-4
+    optimizer_grad_clip_norm: float = 1.0
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        for name in ("history", "dim_model", "n_layers"):
+            value = getattr(self, name)
+            _require(isinstance(value, int) and value >= 1, name, value, "an integer >= 1")
+        _require(0.0 <= self.dropout < 1.0, "dropout", self.dropout, "a float in [0, 1)")
+
+    @property
+    def observation_delta_indices(self) -> list[int]:
+        return list(range(-(self.history - 1), 1))
+
+    @property
+    def action_delta_indices(self) -> list[int]:
+        return [0]
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
+
+    def get_optimizer_preset(self) -> AdamWConfig:
+        return AdamWConfig(
+            lr=self.optimizer_lr,
+            weight_decay=self.optimizer_weight_decay,
+            grad_clip_norm=self.optimizer_grad_clip_norm,
+        )
+
+    def get_scheduler_preset(self) -> None:
+        return None
+
+    def validate_features(self) -> None:
+        validate_state_action(self.input_features, self.output_features)
+        for key in (schema.PHASE, schema.HIDDEN_STATE):  # labels, not inputs: BC sees o_t only
+            self.input_features.pop(key, None)
+
+    def validate_dataset_features(self, available: set[str]) -> None:
+        check_dataset_features("bc_lstm", available)

@@ -1,0 +1,240 @@
+"""Configuration of the Seq2Seq policy (Yang et al., ICRA 2023, Section IV).
+
+The policy reads whole episodes: every training sample is one (exploration, skill) pair. LeRobot draws a
+window of frames around an anchor frame; with `window = range(-(L - 1), L)` and `L = max_exploration_steps
++ max_skill_steps >= episode length`, every anchor's window covers its entire episode (frames outside the
+episode come back as padding, flagged by `*_is_pad`), so whichever frame LeRobot picks, the model sees the
+full exploration T_e and the full skill T_s of that episode. `anchor_frames` trades the even spread of
+anchors for a window of about half that size (LeRobot's reader cost grows with the window).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
+from lerobot.optim.optimizers import AdamWConfig
+from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
+
+from dataset_tools import schema
+
+BACKBONES = ("transformer", "lstm")
+PLAN_SAMPLING = ("mode", "sample")
+
+
+def _require(ok: bool, field_name: str, value: object, allowed: str) -> None:
+    """Raise a ValueError naming the field, the value and what is allowed."""
+    if not ok:
+        raise ValueError(f"Seq2SeqConfig.{field_name}={value!r} is invalid: expected {allowed}.")
+
+
+def check_dataset_features(policy_name: str, available: set[str]) -> None:
+    """Raise if a dataset lacks a feature the seq2seq family needs (names every missing key)."""
+    missing = schema.missing_keys(available)
+    if missing:
+        raise ValueError(
+            f"The dataset lacks the feature(s) {missing} that policy '{policy_name}' needs "
+            f"(required: {list(schema.REQUIRED_KEYS)}; found: {sorted(available)}). "
+            "Record with `seq2seq-dataset record` or convert with `seq2seq-dataset convert`; "
+            "docs/dataset-format.md lists the format."
+        )
+
+
+def validate_state_action(
+    input_features: dict[str, PolicyFeature] | None, output_features: dict[str, PolicyFeature] | None
+) -> None:
+    """Both seq2seq-family policies read the 18-D `observation.state` and write the 6-D `action`."""
+    inputs, outputs = input_features or {}, output_features or {}
+    for key, feats, dim, meaning in (
+        (schema.OBS_STATE, inputs, schema.STATE_DIM, "wrench 6 + EE pose 6 + EE velocity 6"),
+        (schema.ACTION, outputs, schema.ACTION_DIM, "EE target displacement"),
+    ):
+        if key not in feats:
+            raise ValueError(
+                f"The policy needs the feature '{key}' ({dim}-D, {meaning}) but got only {sorted(feats)}: "
+                "check the dataset or env features (docs/dataset-format.md)."
+            )
+        if tuple(feats[key].shape) != (dim,):
+            raise ValueError(
+                f"Feature '{key}' has shape {tuple(feats[key].shape)}, expected ({dim},) = {meaning}."
+            )
+
+
+@PreTrainedConfig.register_subclass("seq2seq")
+@dataclass
+class Seq2SeqConfig(PreTrainedConfig):
+    """Seq2Seq imitation learning: encode an exploration trajectory, decode skill via-points.
+
+    Args:
+        backbone: "transformer" (the paper's Seq2Seq) or "lstm" (the paper's Seq2Seq-LSTM).
+        latent_dim: size of z_T, the encoder's belief of the hidden state (3 = x, y, yaw in the paper).
+        max_exploration_steps: longest exploration T the model accepts (training windows and the bank).
+        max_skill_steps: longest skill trajectory M the decoder plans.
+        dim_model, n_heads, n_encoder_layers, n_decoder_layers, dim_feedforward, dropout: backbone size.
+            Defaults are sized for tens of demonstrations and a 2-core CPU (~0.4 M parameters).
+        n_components: K, the number of Gaussians of the mixture-density head (Eq. 5).
+        min_std: floor on the mixture's standard deviations, in standardised via-point units.
+        oracle_weight: w of the supervised term w * ||z_T - e||^2 (Eq. 7, "Seq2Seq-Oracle"); 0 disables it.
+            It needs `observation.hidden_state` in the dataset and latent_dim == 3.
+        length_weight: weight of the skill-length classifier's loss (a departure from the paper, which
+            does not say how M is chosen: a small head predicts M from z_T).
+        plan_sampling: "mode" plans with the mean of the most likely component at each step (default,
+            like robomimic's low-noise evaluation); "sample" draws from the mixture.
+        max_action_step: per-step bound (m for xyz, rad for the rotation) the policy clips its emitted
+            skill actions to. Must not exceed the env's action bound, so that the policy's integrated
+            target pose stays equal to the controller's.
+        exploration_bank_size: number of expert exploration trajectories carried in the checkpoint. 0 means
+            "fill it from the training dataset when the policy is created"; it is then saved with the rest.
+        bank_seed: seed of the generator that picks an exploration trajectory for each env on reset().
+        anchor_frames: 0 lets every frame anchor a training window (window 2L - 1 frames). K > 0 lets only
+            the first frames of each episode anchor one (LeRobot's sampler drops the last L - K frames of
+            every episode), which shrinks the window to K - 1 + L frames: LeRobot's reader costs about the
+            same per frame, so this speeds up the data path by up to 2x. Every episode then needs at least
+            L - K + 1 frames (checked when the policy is created); anchors are also no longer spread
+            evenly: an episode with n frames anchors n - (L - K) windows.
+    """
+
+    backbone: str = "transformer"
+    latent_dim: int = 3
+    max_exploration_steps: int = 30
+    max_skill_steps: int = 50
+
+    dim_model: int = 128
+    n_heads: int = 4
+    n_encoder_layers: int = 2
+    n_decoder_layers: int = 2
+    dim_feedforward: int = 256
+    dropout: float = 0.1
+
+    n_components: int = 5
+    min_std: float = 0.05
+    oracle_weight: float = 0.0
+    length_weight: float = 1.0
+
+    plan_sampling: str = "mode"
+    max_action_step: list[float] = field(default_factory=lambda: [0.02, 0.02, 0.02, 0.05, 0.05, 0.05])
+    exploration_bank_size: int = 0
+    bank_seed: int = 0
+    anchor_frames: int = 0
+
+    # Observations are standardised by the processor. Actions are not: the model integrates them into
+    # target poses (via-points), which only works on physical displacements (see modeling_seq2seq).
+    normalization_mapping: dict[str, NormalizationMode] = field(
+        default_factory=lambda: {
+            "STATE": NormalizationMode.MEAN_STD,
+            "ACTION": NormalizationMode.IDENTITY,
+        }
+    )
+
+    optimizer_lr: float = 1e-3
+    optimizer_weight_decay: float = 1e-4
+    optimizer_grad_clip_norm: float = 1.0
+    scheduler_warmup_steps: int = 200
+    scheduler_decay_steps: int = 5000
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _require(self.backbone in BACKBONES, "backbone", self.backbone, f"one of {BACKBONES}")
+        _require(
+            self.plan_sampling in PLAN_SAMPLING,
+            "plan_sampling",
+            self.plan_sampling,
+            f"one of {PLAN_SAMPLING}",
+        )
+        for name in ("latent_dim", "max_exploration_steps", "max_skill_steps", "dim_model", "n_heads",
+                     "n_encoder_layers", "n_decoder_layers", "dim_feedforward", "n_components"):  # fmt: skip
+            value = getattr(self, name)
+            _require(isinstance(value, int) and value >= 1, name, value, "an integer >= 1")
+        _require(
+            self.dim_model % self.n_heads == 0,
+            "dim_model",
+            self.dim_model,
+            f"a multiple of n_heads={self.n_heads}",
+        )
+        _require(0.0 <= self.dropout < 1.0, "dropout", self.dropout, "a float in [0, 1)")
+        _require(self.min_std > 0.0, "min_std", self.min_std, "a float > 0")
+        _require(self.oracle_weight >= 0.0, "oracle_weight", self.oracle_weight, "a float >= 0")
+        _require(self.length_weight >= 0.0, "length_weight", self.length_weight, "a float >= 0")
+        _require(
+            self.oracle_weight == 0.0 or self.latent_dim == schema.HIDDEN_DIM,
+            "latent_dim",
+            self.latent_dim,
+            f"{schema.HIDDEN_DIM} (the hidden-state size) when oracle_weight > 0",
+        )
+        _require(
+            len(self.max_action_step) == schema.ACTION_DIM and all(v > 0 for v in self.max_action_step),
+            "max_action_step",
+            self.max_action_step,
+            f"{schema.ACTION_DIM} positive floats",
+        )
+        _require(
+            self.exploration_bank_size >= 0,
+            "exploration_bank_size",
+            self.exploration_bank_size,
+            "an int >= 0",
+        )
+
+    @property
+    def episode_window(self) -> int:
+        """L: the longest episode a training window holds."""
+        return self.max_exploration_steps + self.max_skill_steps
+
+    @property
+    def anchor_index(self) -> int:
+        """Index of the anchor frame (delta 0) inside a training window; always a real frame."""
+        return self.anchor_frames - 1 if self.anchor_frames else self.episode_window - 1
+
+    @property
+    def drop_n_last_frames(self) -> int:
+        """Read by lerobot-train's EpisodeAwareSampler: frames at the end of episodes that anchor nothing."""
+        return self.episode_window - self.anchor_frames if self.anchor_frames else 0
+
+    @property
+    def observation_delta_indices(self) -> list[int]:
+        return list(range(-self.anchor_index, self.episode_window))
+
+    @property
+    def action_delta_indices(self) -> list[int]:
+        return self.observation_delta_indices
+
+    @property
+    def reward_delta_indices(self) -> None:
+        return None
+
+    def get_optimizer_preset(self) -> AdamWConfig:
+        return AdamWConfig(
+            lr=self.optimizer_lr,
+            weight_decay=self.optimizer_weight_decay,
+            grad_clip_norm=self.optimizer_grad_clip_norm,
+        )
+
+    def get_scheduler_preset(self) -> CosineDecayWithWarmupSchedulerConfig:
+        return CosineDecayWithWarmupSchedulerConfig(
+            peak_lr=self.optimizer_lr,
+            decay_lr=self.optimizer_lr * 0.05,
+            num_warmup_steps=self.scheduler_warmup_steps,
+            num_decay_steps=self.scheduler_decay_steps,
+        )
+
+    def validate_features(self) -> None:
+        """Check the state/action shapes and keep labels out of the model inputs and of normalisation."""
+        validate_state_action(self.input_features, self.output_features)
+        # The phase marker and the hidden-state label are not inputs: the phase is only used to split
+        # the window, and e is a training target (Eq. 7) that the policy never sees at inference.
+        for key in (schema.PHASE, schema.HIDDEN_STATE):
+            self.input_features.pop(key, None)
+
+    def validate_dataset_features(self, available: set[str]) -> None:
+        """Check a training dataset's feature names (called when the policy is built from a dataset)."""
+        check_dataset_features("seq2seq", available)
+        if self.oracle_weight > 0 and schema.HIDDEN_STATE not in available:
+            raise ValueError(
+                f"Seq2SeqConfig.oracle_weight={self.oracle_weight} needs the label '{schema.HIDDEN_STATE}' "
+                "in the dataset, which it lacks: record it with the sim experts or set oracle_weight=0."
+            )
+
+    @property
+    def normalized_label_features(self) -> dict[str, PolicyFeature]:
+        """Labels the processor standardises although they are no model input (the oracle target e)."""
+        return {schema.HIDDEN_STATE: PolicyFeature(type=FeatureType.STATE, shape=(schema.HIDDEN_DIM,))}

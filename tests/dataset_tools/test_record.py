@@ -1,0 +1,163 @@
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+from lerobot.datasets.lerobot_dataset import LeRobotDataset
+
+from dataset_tools import cli, schema
+from dataset_tools import record as rec_mod
+from dataset_tools.record import RecordError, available_envs, make_env, record
+from dataset_tools.validate import validate
+
+from .conftest import FakeEnv, fake_expert, window_dataset
+
+
+def _values_equal_env(root, expert_calls_seeds, kept_seeds):
+    ds = LeRobotDataset("local/x", root=root, video_backend="pyav")
+    assert ds.num_episodes == len(kept_seeds)
+    ref = fake_expert()
+    i = 0
+    for ep_idx, s in enumerate(kept_seeds):
+        r = ref(FakeEnv(), s)
+        for t in range(len(r.states)):
+            item = ds[i]
+            assert int(item["episode_index"]) == ep_idx
+            np.testing.assert_array_equal(item[schema.OBS_STATE].numpy(), r.states[t])
+            np.testing.assert_array_equal(item[schema.ACTION].numpy(), r.actions[t])
+            assert float(item[schema.PHASE]) == r.phases[t]
+            np.testing.assert_array_equal(item[schema.HIDDEN_STATE].numpy(), r.hidden_state)
+            i += 1
+    assert i == len(ds)
+
+
+def test_record_values_equal_what_the_env_returned(tmp_path):
+    exp = fake_expert(fail_seeds={11})
+    root = record("door_open", 4, tmp_path / "ds", seed=10, expert=exp, env=FakeEnv(), progress=False)
+    assert exp.calls == [10, 11, 12, 13, 14]  # seed 11 failed and was left out
+    _values_equal_env(root, exp.calls, [10, 12, 13, 14])
+    side = schema.read_episode_sidecar(root)
+    assert [r["seed"] for r in side] == [10, 12, 13, 14] and all(r["success"] for r in side)
+    assert validate(root).ok
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ds"]  # no .partial left
+    ds, L, _ = window_dataset(root)
+    assert ds[0][schema.ACTION].shape == (2 * L - 1, 6)
+
+
+def test_record_keep_failed_flags_them(tmp_path):
+    exp = fake_expert(fail_seeds={1})
+    root = record(
+        "door_open", 3, tmp_path / "ds", seed=0, keep_failed=True, expert=exp, env=FakeEnv(), progress=False
+    )
+    assert [r["success"] for r in schema.read_episode_sidecar(root)] == [True, False, True]
+
+
+def test_interrupt_then_resume(tmp_path):
+    root = tmp_path / "ds"
+    with pytest.raises(KeyboardInterrupt):
+        record(
+            "door_open", 5, root, seed=0, expert=fake_expert(interrupt_at=3), env=FakeEnv(), progress=False
+        )
+    partial = tmp_path / "ds.partial"
+    assert not root.exists()
+    saved = LeRobotDataset("local/ds", root=partial, video_backend="pyav")  # loadable as is
+    assert saved.num_episodes == 3
+    with pytest.raises(RecordError, match=re.escape("an interrupted recording exists at")):
+        record("door_open", 5, root, seed=0, expert=fake_expert(), env=FakeEnv(), progress=False)
+    with pytest.raises(RecordError, match=re.escape("--resume with seed=1, but the interrupted recording")):
+        record("door_open", 5, root, seed=1, resume=True, expert=fake_expert(), env=FakeEnv(), progress=False)
+    exp = fake_expert()
+    record("door_open", 5, root, seed=0, resume=True, expert=exp, env=FakeEnv(), progress=False)
+    assert exp.calls == [3, 4]  # continues with the next seeds
+    assert not partial.exists()
+    _values_equal_env(root, None, [0, 1, 2, 3, 4])
+    # same bytes of values as an uninterrupted recording
+    straight = record(
+        "door_open", 5, tmp_path / "straight", seed=0, expert=fake_expert(), env=FakeEnv(), progress=False
+    )
+    a = LeRobotDataset("l/a", root=root, video_backend="pyav").hf_dataset.with_format("numpy")
+    b = LeRobotDataset("l/b", root=straight, video_backend="pyav").hf_dataset.with_format("numpy")
+    np.testing.assert_array_equal(a[schema.OBS_STATE], b[schema.OBS_STATE])
+
+
+def test_cli_interrupt_exit_code_and_message(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(rec_mod, "make_env", lambda name, render=False: FakeEnv())
+    monkeypatch.setattr(rec_mod, "default_expert", lambda: fake_expert(interrupt_at=2))
+    rc = cli.main(
+        ["record", "--env", "door_open", "--episodes", "4", "--root", str(tmp_path / "ds"), "--no-progress"]
+    )
+    assert rc == 130
+    assert "rerun the same command with --resume" in capsys.readouterr().err
+    monkeypatch.setattr(rec_mod, "default_expert", lambda: fake_expert())
+    rc = cli.main(
+        [
+            "record",
+            "--env",
+            "door_open",
+            "--episodes",
+            "4",
+            "--root",
+            str(tmp_path / "ds"),
+            "--resume",
+            "--no-progress",
+        ]
+    )
+    assert rc == 0
+    assert LeRobotDataset("l/x", root=tmp_path / "ds", video_backend="pyav").num_episodes == 4
+
+
+def test_unknown_env_lists_available(tmp_path, monkeypatch, capsys):
+    monkeypatch.setattr(rec_mod, "available_envs", lambda: ["door_open"])
+    with pytest.raises(
+        RecordError, match=re.escape("env 'snap_on' is not available; available envs: door_open")
+    ):
+        make_env("snap_on")
+    rc = cli.main(["record", "--env", "nope", "--episodes", "1", "--root", str(tmp_path / "ds")])
+    err = capsys.readouterr().err
+    assert (
+        rc == 1
+        and "env 'nope' is not available (known names: door_open, snap_on); available envs: door_open" in err
+    )
+    assert not (tmp_path / "ds").exists()
+
+
+def test_record_existing_target_refused(tmp_path):
+    (tmp_path / "ds").mkdir()
+    with pytest.raises(FileExistsError, match=re.escape("already exists; pass --overwrite")):
+        record("door_open", 1, tmp_path / "ds", expert=fake_expert(), env=FakeEnv(), progress=False)
+
+
+def test_record_with_video(tmp_path):
+    pytest.importorskip("av")
+    root = record(
+        "door_open", 2, tmp_path / "ds", videos=True, expert=fake_expert(), env=FakeEnv(), progress=False
+    )
+    ds = LeRobotDataset("local/ds", root=root, video_backend="pyav")
+    assert rec_mod.IMAGE_KEY in ds.meta.video_keys
+    item = ds[1]
+    assert item[rec_mod.IMAGE_KEY].shape == (3, 64, 64)
+    assert validate(root).ok
+
+
+@pytest.mark.skipif("door_open" not in available_envs(), reason="sim_envs does not register door_open yet")
+def test_record_real_sim(tmp_path):
+    from sim_envs.experts import run_expert_episode
+
+    root = record("door_open", 2, tmp_path / "ds", seed=0, keep_failed=True, progress=False)
+    side = schema.read_episode_sidecar(root)
+    ds = LeRobotDataset("local/ds", root=root, video_backend="pyav")
+    env = make_env("door_open")
+    i = 0
+    for ep_idx, row in enumerate(side):
+        r = run_expert_episode(env, row["seed"])
+        assert bool(r.success) == row["success"]
+        for t in range(len(r.states)):
+            item = ds[i]
+            assert int(item["episode_index"]) == ep_idx
+            np.testing.assert_array_equal(item[schema.OBS_STATE].numpy(), r.states[t])
+            np.testing.assert_array_equal(item[schema.ACTION].numpy(), r.actions[t])
+            assert float(item[schema.PHASE]) == r.phases[t]
+            i += 1
+    assert i == len(ds)
+    assert validate(root).ok
