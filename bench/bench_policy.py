@@ -25,11 +25,11 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetad
 from lerobot.policies.act.configuration_act import ACTConfig
 from lerobot.policies.act.modeling_act import ACTPolicy
 from lerobot.policies.factory import make_policy, make_pre_post_processors
-from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from lerobot_seq2seq import Seq2SeqConfig  # noqa: E402
-from tests.policy.synthetic import make_episodes, write_dataset  # noqa: E402
+from lerobot_seq2seq import Seq2SeqConfig
+from tests.policy.synthetic import make_episodes, write_dataset
 
 
 def timeit(fn, repeats: int, warmup: int = 3) -> float:
@@ -43,7 +43,7 @@ def timeit(fn, repeats: int, warmup: int = 3) -> float:
     return statistics.median(times)
 
 
-def act_policy(meta: LeRobotDatasetMetadata | None = None) -> ACTPolicy:
+def act_policy() -> ACTPolicy:
     cfg = ACTConfig(device="cpu", chunk_size=50, n_action_steps=50, pretrained_backbone_weights=None)
     cfg.input_features = {OBS_ENV_STATE: PolicyFeature(FeatureType.ENV, (18,))}
     cfg.output_features = {ACTION: PolicyFeature(FeatureType.ACTION, (6,))}

@@ -110,6 +110,7 @@ def read_episode_sidecar(root: str | Any) -> list[dict[str, Any]]:
     rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
     return sorted(rows, key=lambda r: int(r["episode_index"]))
 
+
 # Seed ranges. `record --seed s` draws attempt k with seed s + k (k < 3 N + 10 attempts at most); evaluation
 # (`seq2seq-eval --seed s`) runs episode j with seed EVAL_SEED_BASE + s + j, s >= 0. With recording seeds
 # kept below EVAL_SEED_BASE the two ranges cannot meet; seq2seq-eval also checks the training dataset's

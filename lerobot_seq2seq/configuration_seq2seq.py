@@ -79,6 +79,10 @@ class Seq2SeqConfig(PreTrainedConfig):
             It needs `observation.hidden_state` in the dataset and latent_dim == 3.
         length_weight: weight of the skill-length classifier's loss (a departure from the paper, which
             does not say how M is chosen: a small head predicts M from z_T).
+        decoder_input_noise: std of the Gaussian noise added to the decoder's previous-via-point inputs
+            during training, in standardised via-point units (a departure from the paper: with teacher
+            forcing alone the planner learns to copy p_{t-1} and its own errors then accumulate over the
+            M steps of an open-loop plan; the noise teaches it to correct them). 0 disables it.
         plan_sampling: "mode" plans with the mean of the most likely component at each step (default,
             like robomimic's low-noise evaluation); "sample" draws from the mixture.
         max_action_step: per-step bound (m for xyz, rad for the rotation) the policy clips its emitted
@@ -112,6 +116,7 @@ class Seq2SeqConfig(PreTrainedConfig):
     oracle_weight: float = 0.0
     length_weight: float = 1.0
 
+    decoder_input_noise: float = 0.1
     plan_sampling: str = "mode"
     max_action_step: list[float] = field(default_factory=lambda: [0.02, 0.02, 0.02, 0.05, 0.05, 0.05])
     exploration_bank_size: int = 0
@@ -155,6 +160,9 @@ class Seq2SeqConfig(PreTrainedConfig):
         _require(0.0 <= self.dropout < 1.0, "dropout", self.dropout, "a float in [0, 1)")
         _require(self.min_std > 0.0, "min_std", self.min_std, "a float > 0")
         _require(self.oracle_weight >= 0.0, "oracle_weight", self.oracle_weight, "a float >= 0")
+        _require(
+            self.decoder_input_noise >= 0.0, "decoder_input_noise", self.decoder_input_noise, "a float >= 0"
+        )
         _require(self.length_weight >= 0.0, "length_weight", self.length_weight, "a float >= 0")
         _require(
             self.oracle_weight == 0.0 or self.latent_dim == schema.HIDDEN_DIM,

@@ -1,7 +1,7 @@
 """From LeRobot windows to (exploration, skill) pairs, and from dataset files to the exploration bank.
 
-Letters: B batch, W window length (see configuration_seq2seq), T max exploration steps, M max skill steps, O observation
-size (18), A action size (6).
+Letters: B batch, W window length (see configuration_seq2seq), T max exploration steps, M max skill
+steps, O observation size (18), A action size (6).
 
 A training window holds one whole episode (see configuration_seq2seq) at an arbitrary offset, with
 `*_is_pad` marking frames outside the episode. `split_windows` re-aligns it: the exploration frames
@@ -76,7 +76,10 @@ def split_windows(
     if problems:
         raise ValueError(
             "Bad training window: " + "; ".join(problems) + ". Run `seq2seq-dataset validate` on the "
-            "dataset, or raise the policy's max_exploration_steps / max_skill_steps."
+            "dataset, or raise the policy's max_exploration_steps / max_skill_steps. With anchor_frames > 0 "
+            "only the first anchor_frames frames of an episode may anchor a window: lerobot-train's sampler "
+            "ensures it; a hand-made DataLoader needs lerobot's EpisodeAwareSampler(..., "
+            "drop_n_last_frames=config.drop_n_last_frames)."
         )
     act = action * valid.unsqueeze(-1)  # (B, W, A) pads contribute no displacement
     target = torch.cumsum(act, dim=1)  # (B, W, A) target pose after each frame's action
@@ -144,7 +147,8 @@ def read_training_episodes(
         if len(a) < min_frames:
             raise ValueError(
                 f"Episode {int(ep)} of {root} has {len(a)} frames, but with anchor_frames set, every episode "
-                f"needs at least {min_frames} (= max_exploration_steps + max_skill_steps - anchor_frames + 1): "
+                f"needs at least {min_frames} (= max_exploration_steps + max_skill_steps - anchor_frames + 1)"
+                ": "
                 "raise --policy.anchor_frames or set it to 0."
             )
         padded = np.zeros((max_explore, a.shape[1]), dtype=np.float32)

@@ -74,7 +74,10 @@ class Seq2Seq(nn.Module):
 
     def losses(self, ep: EpisodeBatch, hidden: Tensor | None) -> dict[str, Tensor]:
         z_T = self.last(self.encode(ep.explore_obs, ep.explore_act), ep.explore_lengths)  # (B, Z)
-        h = self.decoder(z_T, self.to_unit(ep.skill_prev))  # (B, M, H)
+        prev = self.to_unit(ep.skill_prev)  # (B, M, A)
+        if self.training and self.config.decoder_input_noise > 0:  # see Seq2SeqConfig.decoder_input_noise
+            prev = prev + self.config.decoder_input_noise * torch.randn_like(prev)
+        h = self.decoder(z_T, prev)  # (B, M, H)
         dist = self.head(h)  # batch_shape (B, M)
         out = {"nll": masked_nll(dist, self.to_unit(ep.skill_target), ep.skill_mask)}
         # Skill length as a class 1..M_max, from z_T detached: the length must not shape the belief.
@@ -174,7 +177,8 @@ class Seq2SeqPolicy(PreTrainedPolicy):
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         """Training loss on episode windows (the caller's batch is not modified).
 
-        Batch keys (W = len(observation_delta_indices), see configuration_seq2seq): observation.state (B, W, 18) standardised,
+        Batch keys (W = len(observation_delta_indices), see configuration_seq2seq): observation.state
+        (B, W, 18) standardised,
         action (B, W, 6) physical, observation.phase (B, W, 1), observation.state_is_pad (B, W) and,
         for the oracle term, observation.hidden_state (B, W, 3) standardised.
         """

@@ -93,6 +93,9 @@ class DoorOpenEnv(ImpedanceEnv):
     Version history: v0 (initial).
     """
 
+    # The language task, read by lerobot-eval from every (async) sub-env; the recorder writes the same string.
+    task = task_description = "open the door"
+
     def _build_spec(self) -> mujoco.MjSpec:
         scene = mujoco.MjSpec.from_file(str(SCENE_XML))
         robot = build_panda_spec()

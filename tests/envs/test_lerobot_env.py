@@ -35,5 +35,8 @@ def test_make_env_vector(use_async: bool) -> None:
         assert list(info["is_success"]) == [False, False]
         batch = preprocess_observation(obs)
         assert tuple(batch["observation.state"].shape) == (2, 18)
+        # lerobot-eval asks every sub-env for its task (an async worker dies if it lacks one).
+        assert list(vec.call("task_description")) == ["open the door"] * 2
+        assert list(vec.call("task")) == ["open the door"] * 2
     finally:
         vec.close()

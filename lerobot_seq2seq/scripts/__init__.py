@@ -1,0 +1,1 @@
+"""Command-line entry points: `seq2seq-eval` (eval.py) and the replay tool (replay.py)."""

@@ -1,0 +1,580 @@
+"""seq2seq-eval: success rate of a policy (or of the expert pair) over seeded held-out episodes.
+
+    seq2seq-eval --policy.path outputs/train/seq2seq/checkpoints/last/pretrained_model --env door_open \
+        --episodes 200 --seed 0 --n-envs 4 --output-dir outputs/eval/seq2seq
+    seq2seq-eval --expert --env door_open --episodes 200 --seed 0 --n-envs 4     # the paper's "Expert" column
+
+(`python -m lerobot_seq2seq.scripts.eval ...` before `pip install -e .`.)
+
+Episodes run in waves of `--n-envs` gymnasium vector envs (sync, or `--async`): every env of a wave is reset
+with its own seed, the wave steps until all its envs are done, envs that finished are masked out (their later
+steps are ignored, as in lerobot-eval's rollout), then the next wave starts with `policy.reset()`. Episode j
+(0-based) has seed `EVAL_SEED_BASE + seed + j`; a wave is always full, as in lerobot-eval, and the extra
+episodes of the last wave are dropped. `lerobot-eval --seed=<EVAL_SEED_BASE + seed>
+--eval.batch_size=<n-envs>` therefore runs the very same episodes, and the per-episode seeds are in both
+reports.
+
+Held-out seeds: `record --seed s` uses seeds s, s+1, ... (far below `schema.EVAL_SEED_BASE` = 1,000,000)
+and evaluation uses EVAL_SEED_BASE + seed + j with seed >= 0, so the two ranges cannot meet. On top of the
+convention, the training dataset's recorded seeds (`meta/seq2seq_episodes.jsonl` and the attempt range in
+`meta/seq2seq_info.json`; the dataset is found from the checkpoint's `train_config.json`, or
+`--dataset-root`) are checked, and an overlap is refused (`--no-seed-check` skips this check, e.g. when the
+dataset is not on this machine).
+
+Outputs in `--output-dir`: `eval_info.json` (summary + one row per episode) and `eval_table.md`.
+Per episode: seed, hidden state, success, steps, episode time (sim s and wall s), mean and peak contact
+force (N, |f_ext| after every step), sim_unstable, final hinge angle.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import json
+import logging
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from datetime import datetime
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from dataset_tools import schema
+from lerobot_seq2seq.scripts.stats import SuccessRate, mean_or_nan
+
+EXPERT = "expert"  # --policy.path expert: the scripted ExplorationExpert + DoorSkillExpert pair
+EXIT_OK, EXIT_INVALID, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+logger = logging.getLogger(__name__)
+
+
+class EvalError(RuntimeError):
+    """An evaluation that cannot run as asked; the message says what to change."""
+
+
+# ── seeds ────────────────────────────────────────────────────────────────────────────────────────────────
+
+
+def eval_seeds(seed: int, n: int) -> list[int]:
+    """Seeds of evaluation episodes 0..n-1 for `--seed seed`."""
+    if seed < 0:
+        raise EvalError(f"--seed {seed}, expected >= 0 (evaluation seeds are EVAL_SEED_BASE + seed + j)")
+    return [schema.EVAL_SEED_BASE + seed + j for j in range(n)]
+
+
+def recorded_seeds(root: str | Path) -> set[int]:
+    """Every seed the dataset at `root` was recorded from: the episodes' seeds, plus the whole attempt range
+    [seed, seed + attempts) of `record` (failed expert attempts included)."""
+    root = Path(root)
+    seeds = {int(r["seed"]) for r in schema.read_episode_sidecar(root) if r.get("seed") is not None}
+    info_path = root / schema.DATASET_SIDECAR
+    if info_path.is_file():
+        info = json.loads(info_path.read_text())
+        if info.get("seed") is not None and info.get("attempts") is not None:
+            seeds.update(range(int(info["seed"]), int(info["seed"]) + int(info["attempts"])))
+    return seeds
+
+
+def training_dataset_root(policy_path: str | Path) -> Path | None:
+    """The dataset a checkpoint was trained on, from its `train_config.json` (lerobot-train writes it beside
+    config.json): `dataset.root`, else `$HF_LEROBOT_HOME/<dataset.repo_id>`. None when unknown."""
+    path = Path(policy_path) / "train_config.json"
+    if not path.is_file():
+        return None
+    ds = json.loads(path.read_text()).get("dataset") or {}
+    if ds.get("root"):
+        return Path(ds["root"])
+    if ds.get("repo_id"):
+        from lerobot.utils.constants import HF_LEROBOT_HOME
+
+        return Path(HF_LEROBOT_HOME) / str(ds["repo_id"])
+    return None
+
+
+def check_disjoint(seeds: Sequence[int], dataset_root: str | Path) -> None:
+    """Raise EvalError if any evaluation seed was used to record the dataset at `dataset_root`."""
+    root = Path(dataset_root)
+    if not root.is_dir():
+        raise EvalError(
+            f"training dataset {root} not found, expected a dataset folder to check the evaluation seeds "
+            "against: pass --dataset-root with its location, or --no-seed-check to skip the check"
+        )
+    overlap = sorted(set(seeds) & recorded_seeds(root))
+    if overlap:
+        shown = ", ".join(map(str, overlap[:5])) + (", ..." if len(overlap) > 5 else "")
+        used = recorded_seeds(root)
+        free = max(max(used) + 1 - schema.EVAL_SEED_BASE, 0)
+        raise EvalError(
+            f"{len(overlap)} evaluation seed(s) ({shown}) were used to record the training dataset {root}: "
+            f"evaluation episodes must be held out; pass --seed {free} or higher"
+        )
+
+
+# ── policies served through the harness ─────────────────────────────────────────────────────────────────
+
+
+class BatchPolicy(Protocol):
+    """What the harness drives: B envs stepping together."""
+
+    def reset(self, seeds: Sequence[int], obs: np.ndarray, infos: list[dict[str, Any]]) -> None:
+        """Start of a wave: obs (B, 18), one info dict per env, the envs' seeds."""
+
+    def act(self, obs: np.ndarray, infos: list[dict[str, Any]]) -> np.ndarray:
+        """Actions (B, 6) for obs (B, 18)."""
+
+
+class LeRobotPolicy:
+    """A LeRobot checkpoint loaded as lerobot-eval loads it (make_policy with the env config, processors
+    from the checkpoint), fed the same batch: {observation.state (B, 18) float32, task}."""
+
+    def __init__(self, path: str | Path, env_name: str, device: str = "cpu") -> None:
+        from lerobot.configs.policies import PreTrainedConfig
+        from lerobot.envs.configs import EnvConfig
+        from lerobot.policies.factory import make_policy, make_pre_post_processors
+
+        import lerobot_policy_seq2seq  # noqa: F401  registers the policy types and the env configs
+
+        path = Path(path)
+        if not (path / "config.json").is_file():
+            raise EvalError(
+                f"--policy.path {path} has no config.json, expected a LeRobot checkpoint folder "
+                "(.../checkpoints/<step>/pretrained_model) or 'expert'"
+            )
+        cfg = PreTrainedConfig.from_pretrained(str(path))
+        cfg.pretrained_path = path
+        cfg.device = device
+        env_cfg = EnvConfig.get_choice_class(env_name)()
+        self.policy = make_policy(cfg=cfg, env_cfg=env_cfg)
+        self.policy.eval()
+        self.pre, self.post = make_pre_post_processors(
+            policy_cfg=cfg,
+            pretrained_path=str(path),
+            preprocessor_overrides={"device_processor": {"device": device}},
+        )
+        from dataset_tools.record import ENVS
+
+        self.task = ENVS.get(env_name, ("", schema.DEFAULT_TASK))[1]  # the task string of the recordings
+        self.name = f"{cfg.type}:{path}"
+
+    def reset(self, seeds: Sequence[int], obs: np.ndarray, infos: list[dict[str, Any]]) -> None:
+        self.policy.reset()
+
+    def act(self, obs: np.ndarray, infos: list[dict[str, Any]]) -> np.ndarray:
+        import torch
+
+        batch = {
+            schema.OBS_STATE: torch.from_numpy(np.asarray(obs, dtype=np.float32)),  # (B, 18)
+            "task": [self.task] * obs.shape[0],
+        }
+        batch = self.pre(batch)
+        with torch.inference_mode():
+            action = self.policy.select_action(batch)  # (B, 6)
+        action = self.post(action)
+        return np.asarray(action.to("cpu").numpy(), dtype=np.float32)  # (B, 6)
+
+
+@dataclass
+class _ExpertSlot:
+    seed: int
+    rng: np.random.Generator
+    experts: list[Any]
+    phase: int = 0
+
+
+class ExpertPolicy:
+    """ExplorationExpert then DoorSkillExpert in every env, as `run_expert_episode` runs them (same rng
+    stream per seed), then zero actions (hold) once the skill is done. The skill reads the oracle
+    info["hidden_state"]: this is the upper reference, not a deployable policy."""
+
+    name = EXPERT
+
+    def __init__(self, make_experts: Any = None) -> None:
+        from sim_envs.experts import DoorSkillExpert, ExplorationExpert
+
+        self.make_experts = make_experts or (lambda: [ExplorationExpert(), DoorSkillExpert()])
+        self.slots: list[_ExpertSlot] = []
+
+    def reset(self, seeds: Sequence[int], obs: np.ndarray, infos: list[dict[str, Any]]) -> None:
+        self.slots = []
+        for i, s in enumerate(seeds):
+            slot = _ExpertSlot(int(s), np.random.default_rng([int(s), 7]), list(self.make_experts()))
+            slot.experts[0].reset(obs[i], infos[i], slot.rng)
+            self.slots.append(slot)
+
+    def act(self, obs: np.ndarray, infos: list[dict[str, Any]]) -> np.ndarray:
+        out = np.zeros((len(self.slots), schema.ACTION_DIM), dtype=np.float32)  # (B, 6)
+        for i, slot in enumerate(self.slots):
+            while slot.phase < len(slot.experts) and slot.experts[slot.phase].done:
+                slot.phase += 1
+                if slot.phase < len(slot.experts):
+                    slot.experts[slot.phase].reset(obs[i], infos[i], slot.rng)
+            if slot.phase < len(slot.experts):
+                out[i] = slot.experts[slot.phase].act(obs[i], infos[i])
+        return out
+
+
+# ── the harness ─────────────────────────────────────────────────────────────────────────────────────────
+
+
+@dataclass
+class EpisodeResult:
+    episode_index: int
+    seed: int
+    hidden_state: list[float]
+    success: bool
+    steps: int
+    success_step: int | None  # 1-based control step at which the door counted as open
+    sim_time_s: float  # steps x control_dt
+    wall_time_s: float  # from the wave's start to this env's last step (envs of a wave step together)
+    mean_contact_force: float  # N, mean of |f_ext| over the episode's steps
+    peak_contact_force: float  # N
+    final_hinge_angle: float  # rad
+    sim_unstable: bool
+
+
+def _split_info(info: dict[str, Any], n: int) -> list[dict[str, Any]]:
+    """Vector-env info (dict of arrays, `_key` masks) -> one dict per env."""
+    out: list[dict[str, Any]] = [{} for _ in range(n)]
+    for k, v in info.items():
+        if k.startswith("_") or k in ("final_info", "final_obs"):
+            continue
+        for i in range(n):
+            out[i][k] = v[i]
+    return out
+
+
+def _make_env(gym_id: str) -> Any:
+    import gymnasium as gym
+
+    import sim_envs  # noqa: F401  registers the ids, also inside an AsyncVectorEnv worker process
+
+    return gym.make(gym_id, disable_env_checker=True)
+
+
+def make_vector_env(env_name: str, n_envs: int, use_async: bool = False) -> Any:
+    """n_envs copies of the env's Box-observation gym id (dataset_tools.record.ENVS)."""
+    import gymnasium as gym
+
+    from dataset_tools.record import ENVS, available_envs
+
+    if env_name not in available_envs():
+        avail = ", ".join(available_envs()) or "none (is sim_envs importable?)"
+        raise EvalError(f"--env {env_name!r} is not available, expected one of: {avail}")
+    if n_envs < 1:
+        raise EvalError(f"--n-envs {n_envs}, expected >= 1")
+    gym_id = ENVS[env_name][0]
+    fns = [functools.partial(_make_env, gym_id) for _ in range(n_envs)]
+    if use_async and n_envs > 1:
+        return gym.vector.AsyncVectorEnv(fns, context="forkserver")
+    return gym.vector.SyncVectorEnv(fns)
+
+
+def run_episodes(
+    policy: BatchPolicy,
+    vec: Any,
+    seeds: Sequence[int],
+    progress: bool = True,
+) -> list[EpisodeResult]:
+    """Run one episode per seed in waves of vec.num_envs (see the module docstring)."""
+    B = int(vec.num_envs)
+    control_dt = float(vec.call("control_dt")[0])
+    max_steps = int(vec.call("max_episode_steps")[0])
+    n = len(seeds)
+    n_waves = -(-n // B)
+    padded = [*seeds, *range(seeds[-1] + 1, seeds[-1] + 1 + n_waves * B - n)]  # a full last wave
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=n, desc="eval", unit="ep")
+    results: list[EpisodeResult] = []
+    try:
+        for w in range(n_waves):
+            wave = padded[w * B : (w + 1) * B]
+            t0 = time.perf_counter()
+            obs, info = vec.reset(seed=list(wave))
+            infos = _split_info(info, B)
+            hidden = [np.asarray(inf["hidden_state"], dtype=np.float64).tolist() for inf in infos]
+            policy.reset(wave, obs, infos)
+            done = np.zeros(B, dtype=bool)
+            steps = np.zeros(B, dtype=int)
+            success_step: list[int | None] = [None] * B
+            forces: list[list[float]] = [[] for _ in range(B)]
+            hinge = np.zeros(B)
+            unstable = np.zeros(B, dtype=bool)
+            wall = np.zeros(B)
+            for _ in range(max_steps):
+                if done.all():
+                    break
+                actions = np.asarray(policy.act(obs, infos), dtype=np.float32)  # (B, 6)
+                if actions.shape != (B, schema.ACTION_DIM):
+                    raise EvalError(
+                        f"policy returned actions of shape {actions.shape}, "
+                        f"expected ({B}, {schema.ACTION_DIM})"
+                    )
+                obs, _, terminated, truncated, info = vec.step(actions)
+                infos = _split_info(info, B)
+                now = time.perf_counter() - t0
+                for i in np.flatnonzero(~done):
+                    steps[i] += 1
+                    forces[i].append(float(infos[i]["contact_force"]))
+                    hinge[i] = float(infos[i]["hinge_angle"])
+                    unstable[i] = bool(infos[i]["sim_unstable"])
+                    if success_step[i] is None and bool(infos[i]["is_success"]):
+                        success_step[i] = int(steps[i])
+                    if terminated[i] or truncated[i]:
+                        done[i] = True
+                        wall[i] = now
+            wall[~done] = time.perf_counter() - t0
+            for i in range(B):
+                j = w * B + i
+                if j >= n:
+                    continue
+                results.append(
+                    EpisodeResult(
+                        episode_index=j,
+                        seed=int(wave[i]),
+                        hidden_state=hidden[i],
+                        success=success_step[i] is not None,
+                        steps=int(steps[i]),
+                        success_step=success_step[i],
+                        sim_time_s=round(float(steps[i]) * control_dt, 6),
+                        wall_time_s=float(wall[i]),
+                        mean_contact_force=mean_or_nan(forces[i]),
+                        peak_contact_force=max(forces[i]) if forces[i] else float("nan"),
+                        final_hinge_angle=float(hinge[i]),
+                        sim_unstable=bool(unstable[i]),
+                    )
+                )
+            if bar is not None:
+                bar.update(min(B, n - w * B))
+                rate = sum(r.success for r in results) / len(results)
+                bar.set_postfix(success=f"{100 * rate:.1f}%")
+    finally:
+        if bar is not None:
+            bar.close()
+    return results
+
+
+def summarize(results: Sequence[EpisodeResult], wall_s: float) -> dict[str, Any]:
+    """Summary figures over the episodes (forces in N, times in s)."""
+    if not results:
+        raise EvalError("no episodes were run, expected --episodes >= 1")
+    n = len(results)
+    k = sum(r.success for r in results)
+    sr = SuccessRate.of(k, n)
+    ok = [r for r in results if r.success]
+    return {
+        "n_episodes": n,
+        "successes": k,
+        "success_rate": sr.rate,
+        "pc_success": 100.0 * sr.rate,  # lerobot-eval's name
+        "ci95_low": sr.low,
+        "ci95_high": sr.high,
+        "ci_method": "wilson",
+        "summary": f"success {sr}",
+        "mean_contact_force": mean_or_nan([r.mean_contact_force for r in results]),
+        "mean_peak_contact_force": mean_or_nan([r.peak_contact_force for r in results]),
+        "max_peak_contact_force": max(r.peak_contact_force for r in results),
+        "mean_episode_sim_time_s": mean_or_nan([r.sim_time_s for r in results]),
+        "mean_success_sim_time_s": mean_or_nan([r.sim_time_s for r in ok]),
+        "mean_steps": mean_or_nan([float(r.steps) for r in results]),
+        "sim_unstable_episodes": sum(r.sim_unstable for r in results),
+        "wall_time_s": wall_s,
+        "wall_time_per_episode_s": wall_s / n,
+    }
+
+
+@dataclass
+class EvalConfig:
+    policy_path: str  # a checkpoint folder, or "expert"
+    env: str = "door_open"
+    episodes: int = 200
+    seed: int = 0
+    n_envs: int = 4
+    use_async: bool = False
+    output_dir: str | None = None
+    device: str = "cpu"
+    dataset_root: str | None = None
+    seed_check: bool = True  # False: skip the dataset check (the EVAL_SEED_BASE convention still holds)
+    progress: bool = True
+
+
+def evaluate(cfg: EvalConfig, policy: BatchPolicy | None = None) -> dict[str, Any]:
+    """Run the evaluation of `cfg` (with `policy` instead of cfg.policy_path when given); write the
+    outputs when cfg.output_dir is set; return {"config", "seeds", "summary", "episodes"}."""
+    if cfg.episodes < 1:
+        raise EvalError(f"--episodes {cfg.episodes}, expected >= 1")
+    seeds = eval_seeds(cfg.seed, cfg.episodes)
+    is_expert = policy is None and cfg.policy_path == EXPERT
+    dataset_root = cfg.dataset_root
+    if dataset_root is None and policy is None and not is_expert:
+        found = training_dataset_root(cfg.policy_path)
+        dataset_root = None if found is None else str(found)
+    if not cfg.seed_check:
+        logger.warning("--no-seed-check: evaluation seeds not checked against the training dataset")
+        dataset_root = None
+    elif dataset_root is not None:
+        check_disjoint(seeds, dataset_root)
+    elif not is_expert:
+        logger.warning(
+            "the training dataset of %s is unknown (no train_config.json): the evaluation seeds are held out "
+            "only by convention (>= EVAL_SEED_BASE); pass --dataset-root to check them",
+            cfg.policy_path,
+        )
+    vec = make_vector_env(cfg.env, min(cfg.n_envs, cfg.episodes), cfg.use_async)
+    try:
+        if policy is None:
+            policy = ExpertPolicy() if is_expert else LeRobotPolicy(cfg.policy_path, cfg.env, cfg.device)
+        from lerobot.utils.random_utils import set_seed
+
+        set_seed(seeds[0])  # as lerobot-eval's set_seed(cfg.seed): same global RNG for sampling policies
+        t0 = time.perf_counter()
+        results = run_episodes(policy, vec, seeds, progress=cfg.progress)
+        wall = time.perf_counter() - t0
+    finally:
+        vec.close()
+    out = {
+        "config": {**asdict(cfg), "policy": getattr(policy, "name", type(policy).__name__)},
+        "seeds": {
+            "eval_seed_base": schema.EVAL_SEED_BASE,
+            "first": seeds[0],
+            "last": seeds[-1],
+            "checked_against_dataset": dataset_root,
+            "lerobot_eval_equivalent": f"--seed={seeds[0]} --eval.batch_size={min(cfg.n_envs, cfg.episodes)}",
+        },
+        "summary": summarize(results, wall),
+        "episodes": [asdict(r) for r in results],
+        "created": datetime.now().isoformat(timespec="seconds"),
+    }
+    if cfg.output_dir is not None:
+        write_outputs(Path(cfg.output_dir), out)
+    return out
+
+
+def markdown_table(out: dict[str, Any]) -> str:
+    s = out["summary"]
+    lines = [
+        f"# Evaluation: {out['config']['policy']} on {out['config']['env']}",
+        "",
+        f"**{s['summary']}**, seeds {out['seeds']['first']}-{out['seeds']['last']}",
+        "",
+        "| metric | value |",
+        "|---|---|",
+        f"| episodes | {s['n_episodes']} |",
+        f"| success rate | {s['pc_success']:.1f}% [95% Wilson CI {100 * s['ci95_low']:.1f}, "
+        f"{100 * s['ci95_high']:.1f}] |",
+        f"| mean contact force (N) | {s['mean_contact_force']:.2f} |",
+        f"| mean / max peak contact force (N) | {s['mean_peak_contact_force']:.2f} / "
+        f"{s['max_peak_contact_force']:.2f} |",
+        f"| mean episode time (sim s), all / successful | {s['mean_episode_sim_time_s']:.2f} / "
+        f"{s['mean_success_sim_time_s']:.2f} |",
+        f"| sim-unstable episodes | {s['sim_unstable_episodes']} |",
+        f"| wall time (s), total / per episode | {s['wall_time_s']:.1f} / "
+        f"{s['wall_time_per_episode_s']:.3f} |",
+        "",
+        "| episode | seed | hidden x (m) | hidden y (m) | hidden yaw (deg) | success | steps | time (s) "
+        "| mean force (N) | peak force (N) | hinge (rad) | unstable |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in out["episodes"]:
+        x, y, yaw = r["hidden_state"]
+        lines.append(
+            f"| {r['episode_index']} | {r['seed']} | {x:.3f} | {y:.3f} | {np.rad2deg(yaw):.1f} "
+            f"| {'yes' if r['success'] else 'no'} | {r['steps']} | {r['sim_time_s']:.1f} "
+            f"| {r['mean_contact_force']:.2f} | {r['peak_contact_force']:.2f} | {r['final_hinge_angle']:.2f} "
+            f"| {'yes' if r['sim_unstable'] else ''} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _json_safe(x: Any) -> Any:
+    if isinstance(x, float) and not np.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: _json_safe(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_json_safe(v) for v in x]
+    return x
+
+
+def write_outputs(output_dir: Path, out: dict[str, Any]) -> None:
+    output_dir.mkdir(parents=True, exist_ok=True)
+    (output_dir / "eval_info.json").write_text(json.dumps(_json_safe(out), indent=2))
+    (output_dir / "eval_table.md").write_text(markdown_table(out))
+
+
+# ── command line ────────────────────────────────────────────────────────────────────────────────────────
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="seq2seq-eval",
+        description="Success rate (95%% Wilson interval), contact forces and episode times of a policy over "
+        "seeded held-out episodes on gymnasium vector envs.",
+    )
+    who = p.add_mutually_exclusive_group(required=True)
+    who.add_argument(
+        "--policy.path", "--policy-path", dest="policy_path", help="checkpoint folder, or 'expert'"
+    )
+    who.add_argument("--expert", action="store_true", help="evaluate the scripted expert pair")
+    p.add_argument("--env", default="door_open")
+    p.add_argument("--episodes", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0, help="episode j uses seed EVAL_SEED_BASE + seed + j")
+    p.add_argument("--n-envs", type=int, default=4, help="envs stepping together (the wave size)")
+    p.add_argument("--async", dest="use_async", action="store_true", help="AsyncVectorEnv (one process/env)")
+    p.add_argument("--output-dir", default=None, help="default: outputs/eval/<date>_<time>_<policy>")
+    p.add_argument("--device", default="cpu")
+    p.add_argument("--dataset-root", default=None, help="training dataset to check the seeds against")
+    p.add_argument(
+        "--no-seed-check",
+        action="store_true",
+        help="do not check the seeds against the training dataset (e.g. the dataset is on another machine)",
+    )
+    p.add_argument("--no-progress", action="store_true")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(message)s")
+    args = build_parser().parse_args(argv)
+    policy_path = EXPERT if args.expert else str(args.policy_path)
+    name = EXPERT if policy_path == EXPERT else Path(policy_path).name
+    output_dir = args.output_dir or str(
+        Path("outputs/eval") / f"{datetime.now():%Y-%m-%d_%H-%M-%S}_{name}_{args.env}"
+    )
+    cfg = EvalConfig(
+        policy_path=policy_path,
+        env=args.env,
+        episodes=args.episodes,
+        seed=args.seed,
+        n_envs=args.n_envs,
+        use_async=args.use_async,
+        output_dir=output_dir,
+        device=args.device,
+        dataset_root=args.dataset_root,
+        seed_check=not args.no_seed_check,
+        progress=not args.no_progress,
+    )
+    try:
+        out = evaluate(cfg)
+    except EvalError as exc:
+        print(f"seq2seq-eval: error: {exc}", file=sys.stderr)
+        return EXIT_INVALID
+    except KeyboardInterrupt:
+        print("seq2seq-eval: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    s = out["summary"]
+    print(
+        f"{s['summary']}; contact force mean {s['mean_contact_force']:.2f} N, peak "
+        f"{s['mean_peak_contact_force']:.2f} N (max {s['max_peak_contact_force']:.2f} N); episode "
+        f"{s['mean_episode_sim_time_s']:.2f} s sim; wall {s['wall_time_s']:.1f} s"
+    )
+    print(f"wrote {Path(output_dir) / 'eval_info.json'} and {Path(output_dir) / 'eval_table.md'}")
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())
