@@ -10,12 +10,11 @@ from lerobot.optim.optimizers import AdamWConfig
 
 from dataset_tools import schema
 
-from .configuration_seq2seq import check_dataset_features, validate_state_action
+from .configuration_seq2seq import adamw_preset, check_dataset_features, require, validate_state_action
 
 
 def _require(ok: bool, field_name: str, value: object, allowed: str) -> None:
-    if not ok:
-        raise ValueError(f"BCLSTMConfig.{field_name}={value!r} is invalid: expected {allowed}.")
+    require("BCLSTMConfig", ok, field_name, value, allowed)
 
 
 @PreTrainedConfig.register_subclass("bc_lstm")
@@ -62,11 +61,7 @@ class BCLSTMConfig(PreTrainedConfig):
         return None
 
     def get_optimizer_preset(self) -> AdamWConfig:
-        return AdamWConfig(
-            lr=self.optimizer_lr,
-            weight_decay=self.optimizer_weight_decay,
-            grad_clip_norm=self.optimizer_grad_clip_norm,
-        )
+        return adamw_preset(self)
 
     def get_scheduler_preset(self) -> None:
         return None

@@ -11,11 +11,13 @@ anchors for a window of about half that size (LeRobot's reader cost grows with t
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
 from lerobot.optim.optimizers import AdamWConfig
 from lerobot.optim.schedulers import CosineDecayWithWarmupSchedulerConfig
+from torch import Tensor
 
 from dataset_tools import schema
 
@@ -23,10 +25,29 @@ BACKBONES = ("transformer", "lstm")
 PLAN_SAMPLING = ("mode", "sample")
 
 
-def _require(ok: bool, field_name: str, value: object, allowed: str) -> None:
-    """Raise a ValueError naming the field, the value and what is allowed."""
+def require(owner: str, ok: bool, field_name: str, value: object, allowed: str) -> None:
+    """Raise a ValueError naming the config field, the value and what is allowed."""
     if not ok:
-        raise ValueError(f"Seq2SeqConfig.{field_name}={value!r} is invalid: expected {allowed}.")
+        raise ValueError(f"{owner}.{field_name}={value!r} is invalid: expected {allowed}.")
+
+
+def _require(ok: bool, field_name: str, value: object, allowed: str) -> None:
+    require("Seq2SeqConfig", ok, field_name, value, allowed)
+
+
+def adamw_preset(cfg: Any) -> AdamWConfig:
+    """The optimiser both seq2seq-family policies use (lr, weight decay and clipping from the config)."""
+    return AdamWConfig(
+        lr=cfg.optimizer_lr,
+        weight_decay=cfg.optimizer_weight_decay,
+        grad_clip_norm=cfg.optimizer_grad_clip_norm,
+    )
+
+
+def check_state_batch(obs: Tensor) -> None:
+    """select_action's input: observation.state (B, 18)."""
+    if obs.dim() != 2 or obs.shape[1] != schema.STATE_DIM:
+        raise ValueError(f"observation.state has shape {tuple(obs.shape)}, expected (B, {schema.STATE_DIM}).")
 
 
 def check_dataset_features(policy_name: str, available: set[str]) -> None:
@@ -211,11 +232,7 @@ class Seq2SeqConfig(PreTrainedConfig):
         return None
 
     def get_optimizer_preset(self) -> AdamWConfig:
-        return AdamWConfig(
-            lr=self.optimizer_lr,
-            weight_decay=self.optimizer_weight_decay,
-            grad_clip_norm=self.optimizer_grad_clip_norm,
-        )
+        return adamw_preset(self)
 
     def get_scheduler_preset(self) -> CosineDecayWithWarmupSchedulerConfig:
         return CosineDecayWithWarmupSchedulerConfig(

@@ -16,6 +16,7 @@ from torch.nn.utils.rnn import pack_padded_sequence
 from dataset_tools import schema
 
 from .configuration_bc_lstm import BCLSTMConfig
+from .configuration_seq2seq import check_state_batch
 
 
 class BCLSTM(nn.Module):
@@ -82,9 +83,6 @@ class BCLSTMPolicy(PreTrainedPolicy):
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
         obs = batch[schema.OBS_STATE]
-        if obs.dim() != 2 or obs.shape[1] != schema.STATE_DIM:
-            raise ValueError(
-                f"observation.state has shape {tuple(obs.shape)}, expected (B, {schema.STATE_DIM})."
-            )
+        check_state_batch(obs)
         action, self._state = self.model.step(obs, self._state)
         return action

@@ -26,7 +26,7 @@ from torch import Tensor, nn
 from dataset_tools import schema
 
 from .backbones import make_backbones
-from .configuration_seq2seq import Seq2SeqConfig
+from .configuration_seq2seq import Seq2SeqConfig, check_state_batch
 from .episodes import EpisodeBatch, read_training_episodes, split_windows
 from .mdn import MixtureDensityHead, masked_nll, mode_of_most_likely
 
@@ -243,10 +243,7 @@ class Seq2SeqPolicy(PreTrainedPolicy):
     def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
         """One action (B, 6) per env from observation.state (B, 18) (standardised by the preprocessor)."""
         obs = batch[schema.OBS_STATE]
-        if obs.dim() != 2 or obs.shape[1] != schema.STATE_DIM:
-            raise ValueError(
-                f"observation.state has shape {tuple(obs.shape)}, expected (B, {schema.STATE_DIM})."
-            )
+        check_state_batch(obs)
         B, device = obs.shape[0], obs.device
         if self._state is None:
             self._state = self._start(B, device)

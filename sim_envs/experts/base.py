@@ -24,6 +24,36 @@ class Expert(Protocol):
     def done(self) -> bool: ...
 
 
+class PlannedExpert:
+    """An expert that plans its whole action sequence at reset() and then plays it back (both of ours).
+
+    Subclasses fill `self._plan` (a list of (6,) actions) and set `self._t = 0` in reset().
+    """
+
+    def __init__(self) -> None:
+        self._plan: list[np.ndarray] = []
+        self._t = 0
+
+    def reset(self, obs: np.ndarray, info: dict[str, Any], rng: np.random.Generator) -> None:
+        self._plan, self._t = [], 0
+
+    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
+        if self.done:
+            raise RuntimeError(f"{type(self).__name__}.act called after done; call reset first")
+        a = self._plan[self._t]
+        self._t += 1
+        return a.astype(np.float32)
+
+    @property
+    def done(self) -> bool:
+        return self._t >= len(self._plan)
+
+    @property
+    def plan(self) -> np.ndarray:
+        """The whole action sequence (T, 6) planned at reset."""
+        return np.array(self._plan, dtype=np.float32)
+
+
 def actions_to(start: np.ndarray, waypoints: list[np.ndarray], max_step: np.ndarray) -> list[np.ndarray]:
     """Straight-line target moves through `waypoints` (each (6,)) from `start` (6,), each segment split into
     the fewest equal steps whose per-axis size stays within `max_step` (6,). Returns a list of actions (6,)

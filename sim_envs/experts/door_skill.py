@@ -20,7 +20,7 @@ from typing import Any, Final
 import numpy as np
 
 from sim_envs.base_env import ACTION_HIGH
-from sim_envs.experts.base import actions_to
+from sim_envs.experts.base import PlannedExpert, actions_to
 from sim_envs.tasks.door_open import DOOR_FRONT_X, GAP_XY, HANDLE_POST_HINGE_Y, HINGE_XY, cabin_to_world
 
 MAX_SKILL_STEPS: Final = 50
@@ -48,7 +48,7 @@ def skill_viapoints(hidden: np.ndarray, rot: np.ndarray) -> list[np.ndarray]:
     return [np.r_[w, rot] for w in world]
 
 
-class DoorSkillExpert:
+class DoorSkillExpert(PlannedExpert):
     """Oracle skill planned once from the hidden state (see module docstring)."""
 
     def __init__(self, hold_steps: int = 2, assumed_hidden_state: np.ndarray | None = None) -> None:
@@ -56,8 +56,7 @@ class DoorSkillExpert:
         that plays the skill without using touch)."""
         self.hold_steps = hold_steps
         self.assumed_hidden_state = None if assumed_hidden_state is None else np.asarray(assumed_hidden_state)
-        self._plan: list[np.ndarray] = []
-        self._t = 0
+        super().__init__()
 
     def reset(self, obs: np.ndarray, info: dict[str, Any], rng: np.random.Generator) -> None:
         start = np.asarray(info["target_pose"], dtype=np.float64)
@@ -70,18 +69,3 @@ class DoorSkillExpert:
         plan += [np.zeros(6)] * self.hold_steps
         self._plan = plan[:MAX_SKILL_STEPS]
         self._t = 0
-
-    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        if self.done:
-            raise RuntimeError("DoorSkillExpert.act called after done; call reset first")
-        a = self._plan[self._t]
-        self._t += 1
-        return a.astype(np.float32)
-
-    @property
-    def done(self) -> bool:
-        return self._t >= len(self._plan)
-
-    @property
-    def plan(self) -> np.ndarray:
-        return np.array(self._plan, dtype=np.float32)

@@ -20,7 +20,7 @@ from typing import Any, Final
 import numpy as np
 
 from sim_envs.base_env import ACTION_HIGH
-from sim_envs.experts.base import actions_to
+from sim_envs.experts.base import PlannedExpert, actions_to
 
 MAX_EXPLORATION_STEPS: Final = 30
 SLIDE_Z: Final = 0.235  # m, tip height while sliding (the handle posts span z 0.17-0.27)
@@ -32,13 +32,12 @@ END_Y: Final = -0.245  # m, lateral end of the slide target (the post is never f
 #   tip lags the target while sliding under friction, ~1.3 cm per step on a door turned away from it)
 
 
-class ExplorationExpert:
+class ExplorationExpert(PlannedExpert):
     """Open-loop touch probing (see module docstring)."""
 
     def __init__(self, variation: float = 1.0) -> None:
         self.variation = variation
-        self._plan: list[np.ndarray] = []
-        self._t = 0
+        super().__init__()
 
     def reset(self, obs: np.ndarray, info: dict[str, Any], rng: np.random.Generator) -> None:
         start = np.asarray(info["target_pose"], dtype=np.float64)
@@ -58,19 +57,3 @@ class ExplorationExpert:
                 f"exploration plan has {len(self._plan)} steps, expected <= {MAX_EXPLORATION_STEPS}"
             )
         self._t = 0
-
-    def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
-        if self.done:
-            raise RuntimeError("ExplorationExpert.act called after done; call reset first")
-        a = self._plan[self._t]
-        self._t += 1
-        return a.astype(np.float32)
-
-    @property
-    def done(self) -> bool:
-        return self._t >= len(self._plan)
-
-    @property
-    def plan(self) -> np.ndarray:
-        """The whole action sequence (T, 6) planned at reset."""
-        return np.array(self._plan, dtype=np.float32)
