@@ -2,7 +2,8 @@
 
 (1) Planning latency: Seq2Seq encodes a 30-step exploration and decodes M = 50 via-points (batch 1) vs
     ACT's `predict_action_chunk` for a 50-step chunk on the same 18-D input (ACT at its default size,
-    the 18-D vector given as `observation.environment_state`, which ACT needs when it has no camera).
+    the 18-D vector given as `observation.state` and `observation.environment_state`, as ACT needs an
+    environment state when it has no camera).
 (2) Training throughput on a 50-episode dataset at equal batch size: samples/s of LeRobot's dataloader
     alone (each policy's own windows), of the model step alone (forward + backward + AdamW) and of both
     together (loader + step, the way lerobot-train runs them with num_workers=0).
@@ -21,11 +22,12 @@ from pathlib import Path
 
 import torch
 from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.datasets import EpisodeAwareSampler
 from lerobot.datasets.lerobot_dataset import LeRobotDataset, LeRobotDatasetMetadata
 from lerobot.policies.act.configuration_act import ACTConfig
 from lerobot.policies.act.modeling_act import ACTPolicy
 from lerobot.policies.factory import make_policy, make_pre_post_processors
-from lerobot.utils.constants import ACTION, OBS_ENV_STATE
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from lerobot_seq2seq import Seq2SeqConfig
@@ -45,7 +47,12 @@ def timeit(fn, repeats: int, warmup: int = 3) -> float:
 
 def act_policy() -> ACTPolicy:
     cfg = ACTConfig(device="cpu", chunk_size=50, n_action_steps=50, pretrained_backbone_weights=None)
-    cfg.input_features = {OBS_ENV_STATE: PolicyFeature(FeatureType.ENV, (18,))}
+    # ACT needs a camera or an environment state, and its inference path also reads observation.state:
+    # it gets the same 18-D vector under both keys.
+    cfg.input_features = {
+        OBS_STATE: PolicyFeature(FeatureType.STATE, (18,)),
+        OBS_ENV_STATE: PolicyFeature(FeatureType.ENV, (18,)),
+    }
     cfg.output_features = {ACTION: PolicyFeature(FeatureType.ACTION, (6,))}
     return ACTPolicy(cfg)
 
@@ -58,8 +65,18 @@ def delta(cfg, fps: int, keys: list[str]) -> dict[str, list[float]]:
     return out
 
 
-def loader_rate(ds: LeRobotDataset, batch_size: int, n_batches: int) -> float:
-    dl = torch.utils.data.DataLoader(ds, batch_size=batch_size, shuffle=True, num_workers=0)
+def loader(ds: LeRobotDataset, batch_size: int, drop_n_last_frames: int = 0) -> torch.utils.data.DataLoader:
+    """The way lerobot-train samples: EpisodeAwareSampler, with the policy's drop_n_last_frames."""
+    sampler = EpisodeAwareSampler(
+        ds.meta.episodes["dataset_from_index"],
+        ds.meta.episodes["dataset_to_index"],
+        drop_n_last_frames=drop_n_last_frames,
+        shuffle=True,
+    )
+    return torch.utils.data.DataLoader(ds, batch_size=batch_size, sampler=sampler, num_workers=0)
+
+
+def loader_rate(dl: torch.utils.data.DataLoader, batch_size: int, n_batches: int) -> float:
     it = iter(dl)
     next(it)
     t = time.perf_counter()
@@ -87,17 +104,23 @@ def main() -> None:
     s2s = make_policy(cfg, ds_meta=meta).eval()
     obs, act = torch.randn(1, 30, 18), torch.randn(1, 30, 6) * 0.01
     lengths = torch.tensor([30])
-    with torch.inference_mode():
-        t_s2s = timeit(lambda: s2s.plan_from_exploration(obs, act, lengths), repeats=30)
-        act_pol = act_policy().eval()
-        batch_act = {OBS_ENV_STATE: torch.randn(1, 18)}
-        t_act = timeit(lambda: act_pol.predict_action_chunk(batch_act), repeats=30)
+    act_pol = act_policy().eval()
+    x = torch.randn(1, 18)
+    batch_act = {OBS_STATE: x, OBS_ENV_STATE: x}
     n_s2s = sum(p.numel() for p in s2s.parameters())
     n_act = sum(p.numel() for p in act_pol.parameters())
     print("== planning latency (batch 1, CPU, median of 30)")
-    print(f"seq2seq  encode T=30 + decode M=50 : {t_s2s * 1e3:7.2f} ms   ({n_s2s / 1e6:.2f} M params)")
-    print(f"ACT      predict_action_chunk 50   : {t_act * 1e3:7.2f} ms   ({n_act / 1e6:.2f} M params)")
-    print(f"ratio ACT / seq2seq                : {t_act / t_s2s:7.2f} x")
+    print(f"   seq2seq: encode T=30 + decode M=50 ({n_s2s / 1e6:.2f} M params); ACT: predict_action_chunk 50 "
+          f"({n_act / 1e6:.2f} M params)")  # fmt: skip
+    threads = torch.get_num_threads()
+    for n_threads in sorted({1, threads}):
+        torch.set_num_threads(n_threads)
+        with torch.inference_mode():
+            t_s2s = timeit(lambda: s2s.plan_from_exploration(obs, act, lengths), repeats=30)
+            t_act = timeit(lambda: act_pol.predict_action_chunk(batch_act), repeats=30)
+        print(f"torch threads {n_threads}: seq2seq {t_s2s * 1e3:7.2f} ms   ACT {t_act * 1e3:7.2f} ms   "
+              f"ACT / seq2seq {t_act / t_s2s:5.2f} x")  # fmt: skip
+    torch.set_num_threads(threads)
 
     # ---- (2) training throughput ----------------------------------------------------------------------
     print(f"\n== training throughput (50 episodes, batch {B}, CPU, torch threads {torch.get_num_threads()})")
@@ -111,8 +134,9 @@ def main() -> None:
         pre, _ = make_pre_post_processors(pcfg, dataset_stats=meta.stats)
         keys = [k for k in meta.features if k.startswith("observation.")]
         ds = LeRobotDataset("local/synthetic", root=root, delta_timestamps=delta(pcfg, meta.fps, keys))
-        data_rate = loader_rate(ds, B, args.batches)
-        batch = pre(next(iter(torch.utils.data.DataLoader(ds, batch_size=B, shuffle=True))))
+        dl = loader(ds, B, getattr(pcfg, "drop_n_last_frames", 0))
+        data_rate = loader_rate(dl, B, args.batches)
+        batch = pre(next(iter(dl)))
         opt = torch.optim.AdamW(policy.parameters(), lr=1e-4)
 
         def step(policy=policy, batch=batch, opt=opt) -> None:
@@ -129,9 +153,11 @@ def main() -> None:
     ds_act = LeRobotDataset(
         "local/synthetic", root=root, delta_timestamps=delta(act_train.config, meta.fps, [])
     )  # ACT reads one observation frame and a 50-step action chunk
-    act_data = loader_rate(ds_act, B, args.batches)
+    act_data = loader_rate(loader(ds_act, B), B, args.batches)
+    x = torch.randn(B, 18)
     act_batch = {
-        OBS_ENV_STATE: torch.randn(B, 18),
+        OBS_STATE: x,
+        OBS_ENV_STATE: x,
         ACTION: torch.randn(B, 50, 6),
         "action_is_pad": torch.zeros(B, 50, dtype=torch.bool),
     }

@@ -19,7 +19,20 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-KVCache = list[tuple[Tensor, Tensor]]
+
+class KVCache:
+    """Keys and values of past decoder steps, preallocated per layer: (B, h, M, e) each.
+
+    Planning writes step t in place instead of concatenating: at batch 1 the decoder is bound by per-op
+    overhead, and one op fewer per layer and step matters (bench/bench_policy.py).
+    """
+
+    def __init__(
+        self, n_layers: int, B: int, n_heads: int, max_len: int, head_dim: int, like: Tensor
+    ) -> None:
+        self.k = [like.new_zeros(B, n_heads, max_len, head_dim) for _ in range(n_layers)]
+        self.v = [like.new_zeros(B, n_heads, max_len, head_dim) for _ in range(n_layers)]
+        self.t = 0  # steps stored
 
 
 class CausalSelfAttention(nn.Module):
@@ -30,18 +43,19 @@ class CausalSelfAttention(nn.Module):
         self.proj = nn.Linear(dim, dim)
         self.resid_drop = nn.Dropout(dropout)
 
-    def forward(
-        self, x: Tensor, cache: tuple[Tensor, Tensor] | None = None
-    ) -> tuple[Tensor, tuple[Tensor, Tensor]]:
+    def forward(self, x: Tensor, cache: KVCache | None = None, layer: int = 0) -> Tensor:
         q, k, v = einops.rearrange(self.qkv(x), "b t (s h e) -> s b h t e", s=3, h=self.n_heads)
-        if cache is not None:  # planning: x holds the new step(s) only, keys/values of the past are cached
-            k = torch.cat([cache[0], k], dim=2)  # (B, h, T_past + T, e)
-            v = torch.cat([cache[1], v], dim=2)
-        y = F.scaled_dot_product_attention(
-            q, k, v, is_causal=cache is None, dropout_p=self.dropout if self.training else 0.0
-        )  # (B, h, T, e)
+        if cache is None:
+            y = F.scaled_dot_product_attention(
+                q, k, v, is_causal=True, dropout_p=self.dropout if self.training else 0.0
+            )  # (B, h, T, e)
+        else:  # planning: x holds the new step(s); attend to everything stored so far (causal by design)
+            t0, t1 = cache.t, cache.t + x.shape[1]
+            cache.k[layer][:, :, t0:t1] = k
+            cache.v[layer][:, :, t0:t1] = v
+            y = F.scaled_dot_product_attention(q, cache.k[layer][:, :, :t1], cache.v[layer][:, :, :t1])
         y = einops.rearrange(y, "b h t e -> b t (h e)")  # (B, T, H)
-        return self.resid_drop(self.proj(y)), (k, v)
+        return self.resid_drop(self.proj(y))
 
 
 class Block(nn.Module):
@@ -55,12 +69,9 @@ class Block(nn.Module):
             nn.Linear(dim, dim_feedforward), nn.GELU(), nn.Linear(dim_feedforward, dim), nn.Dropout(dropout)
         )
 
-    def forward(
-        self, x: Tensor, cache: tuple[Tensor, Tensor] | None = None
-    ) -> tuple[Tensor, tuple[Tensor, Tensor]]:
-        y, new_cache = self.attn(self.ln1(x), cache)
-        x = x + y
-        return x + self.mlp(self.ln2(x)), new_cache
+    def forward(self, x: Tensor, cache: KVCache | None = None, layer: int = 0) -> Tensor:
+        x = x + self.attn(self.ln1(x), cache, layer)
+        return x + self.mlp(self.ln2(x))
 
 
 class CausalTransformer(nn.Module):
@@ -70,19 +81,24 @@ class CausalTransformer(nn.Module):
         self, dim: int, n_heads: int, n_layers: int, dim_feedforward: int, dropout: float, max_len: int
     ) -> None:
         super().__init__()
+        self.n_heads, self.max_len = n_heads, max_len
         self.pos = nn.Embedding(max_len, dim)
         self.blocks = nn.ModuleList(Block(dim, n_heads, dim_feedforward, dropout) for _ in range(n_layers))
         self.ln_f = nn.LayerNorm(dim)
         self.drop = nn.Dropout(dropout)
 
-    def forward(self, x: Tensor, cache: KVCache | None = None, start: int = 0) -> tuple[Tensor, KVCache]:
-        positions = torch.arange(start, start + x.shape[1], device=x.device)  # (T,)
-        x = self.drop(x + self.pos(positions))  # (B, T, H)
-        new_cache: KVCache = []
+    def new_cache(self, like: Tensor) -> KVCache:
+        B, H = like.shape[0], self.pos.weight.shape[1]
+        return KVCache(len(self.blocks), B, self.n_heads, self.max_len, H // self.n_heads, like)
+
+    def forward(self, x: Tensor, cache: KVCache | None = None) -> Tensor:
+        start = 0 if cache is None else cache.t
+        x = self.drop(x + self.pos.weight[start : start + x.shape[1]])  # (B, T, H)
         for i, block in enumerate(self.blocks):
-            x, layer_cache = block(x, None if cache is None else cache[i])
-            new_cache.append(layer_cache)
-        return self.ln_f(x), new_cache
+            x = block(x, cache, i)
+        if cache is not None:
+            cache.t += x.shape[1]
+        return self.ln_f(x)
 
 
 class TransformerEncoder(nn.Module):
@@ -98,7 +114,7 @@ class TransformerEncoder(nn.Module):
         self.to_latent = nn.Linear(cfg.dim_model, latent_dim)
 
     def forward(self, tokens: Tensor) -> Tensor:
-        h, _ = self.body(self.embed(tokens))  # (B, T, H)
+        h = self.body(self.embed(tokens))  # (B, T, H)
         return self.to_latent(h)  # (B, T, Z)
 
 
@@ -120,14 +136,17 @@ class TransformerDecoder(nn.Module):
 
     def forward(self, z: Tensor, prev_poses: Tensor) -> Tensor:
         tokens = self.embed_pose(prev_poses) + self.embed_latent(z).unsqueeze(1)  # (B, M, H)
-        h, _ = self.body(tokens)
-        return h  # (B, M, H)
+        return self.body(tokens)  # (B, M, H)
 
-    def step(self, z: Tensor, prev_pose: Tensor, state: Any, t: int) -> tuple[Tensor, Any]:
-        """One planning step: z (B, Z), p_{t} (B, P), cache of steps < t -> features (B, H), cache."""
-        token = (self.embed_pose(prev_pose) + self.embed_latent(z)).unsqueeze(1)  # (B, 1, H)
-        h, cache = self.body(token, cache=state, start=t)
-        return h[:, 0], cache  # (B, H)
+    def start(self, z: Tensor) -> dict[str, Any]:
+        """Planning state for z_T (B, Z): its embedding (computed once) and an empty key/value cache."""
+        z_emb = self.embed_latent(z)  # (B, H)
+        return {"z": z_emb, "cache": self.body.new_cache(z_emb)}
+
+    def step(self, prev_pose: Tensor, state: dict[str, Any]) -> Tensor:
+        """One planning step: p_{t-1} (B, P) -> features (B, H) predicting p_t; advances the cache."""
+        token = (self.embed_pose(prev_pose) + state["z"]).unsqueeze(1)  # (B, 1, H)
+        return self.body(token, cache=state["cache"])[:, 0]  # (B, H)
 
 
 class LSTMEncoder(nn.Module):
@@ -175,11 +194,15 @@ class LSTMDecoder(nn.Module):
         h, _ = self.lstm(tokens, self._initial(z))
         return h  # (B, M, H)
 
-    def step(self, z: Tensor, prev_pose: Tensor, state: Any, t: int) -> tuple[Tensor, Any]:
-        position = self.pos.weight[t]  # (H,)
-        token = (self.embed_pose(prev_pose) + self.embed_latent(z) + position).unsqueeze(1)  # (B, 1, H)
-        h, new_state = self.lstm(token, self._initial(z) if state is None else state)
-        return h[:, 0], new_state  # (B, H)
+    def start(self, z: Tensor) -> dict[str, Any]:
+        return {"z": self.embed_latent(z), "hc": self._initial(z), "t": 0}
+
+    def step(self, prev_pose: Tensor, state: dict[str, Any]) -> Tensor:
+        position = self.pos.weight[state["t"]]  # (H,)
+        token = (self.embed_pose(prev_pose) + state["z"] + position).unsqueeze(1)  # (B, 1, H)
+        h, state["hc"] = self.lstm(token, state["hc"])
+        state["t"] += 1
+        return h[:, 0]  # (B, H)
 
 
 Encoder = TransformerEncoder | LSTMEncoder

@@ -28,7 +28,7 @@ from dataset_tools import schema
 from .backbones import make_backbones
 from .configuration_seq2seq import Seq2SeqConfig, check_state_batch
 from .episodes import EpisodeBatch, read_training_episodes, split_windows
-from .mdn import MixtureDensityHead, masked_nll, mode_of_most_likely
+from .mdn import MixtureDensityHead, masked_nll, mixture
 
 
 class Seq2Seq(nn.Module):
@@ -97,14 +97,18 @@ class Seq2Seq(nn.Module):
         B, M = z_T.shape[0], self.config.max_skill_steps
         prev = self.to_unit(p0)  # (B, A)
         plan = p0.new_zeros(B, M, p0.shape[-1])  # (B, M, A)
-        state: Any = None
+        state = self.decoder.start(z_T)
+        rows = torch.arange(B, device=p0.device)  # (B,)
         for t in range(M):
-            h, state = self.decoder.step(z_T, prev, state, t)  # (B, H)
-            dist = self.head(h)  # batch_shape (B,)
-            prev = mode_of_most_likely(dist) if sampling == "mode" else dist.sample()  # (B, A)
-            plan[:, t] = self.from_unit(prev)
+            h = self.decoder.step(prev, state)  # (B, H)
+            mean, scale, logits = self.head.params(h)  # (B, K, A), (B, K, A), (B, K)
+            if sampling == "mode":  # the mean of the most likely component, without building the mixture
+                prev = mean[rows, logits.argmax(dim=-1)]  # (B, A)
+            else:
+                prev = mixture(mean, scale, logits).sample()  # (B, A)
+            plan[:, t] = prev
         lengths = self.length_head(z_T).argmax(dim=-1) + 1  # (B,)
-        return plan, lengths
+        return self.from_unit(plan), lengths
 
 
 class Seq2SeqPolicy(PreTrainedPolicy):
