@@ -119,7 +119,7 @@ def test_mixture_head_shapes_and_masked_nll_ignores_padding():
     h = torch.randn(3, 5, 8)
     dist = head(h)
     assert dist.batch_shape == (3, 5) and dist.event_shape == (6,)
-    assert float(dist.component_distribution.stddev.min()) >= 1e-3
+    assert float(dist.component_distribution.stddev.min().detach()) >= 1e-3
     target, mask = torch.randn(3, 5, 6), torch.tensor([[1, 1, 1, 0, 0]] * 3, dtype=torch.bool)
     poisoned = target.clone()
     poisoned[~mask] = float("nan")
