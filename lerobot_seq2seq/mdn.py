@@ -59,10 +59,11 @@ def masked_nll(dist: MixtureSameFamily, target: Tensor, mask: Tensor) -> Tensor:
     return -(log_prob * mask).sum() / mask.sum().clamp(min=1)
 
 
-def mode_of_most_likely(dist: MixtureSameFamily) -> Tensor:
-    """The mean of the highest-weight component: (..., D). The paper's planning default."""
-    logits = dist.mixture_distribution.logits  # (..., K)
-    means = dist.component_distribution.mean  # (..., K, D)
-    best = logits.argmax(dim=-1)  # (...)
-    index = best[..., None, None].expand(*best.shape, 1, means.shape[-1])  # (..., 1, D)
-    return means.gather(-2, index).squeeze(-2)  # (..., D)
+def mode_of_most_likely(mean: Tensor, logits: Tensor) -> Tensor:
+    """The mean of the highest-weight component, from the head's mean (B, K, D) and logits (B, K): (B, D).
+
+    The paper's planning default. Takes the head's parameters rather than a built mixture: the planner
+    calls it at every decoder step, where constructing the distribution would dominate the cost.
+    """
+    rows = torch.arange(mean.shape[0], device=mean.device)  # (B,)
+    return mean[rows, logits.argmax(dim=-1)]  # (B, D)

@@ -28,7 +28,7 @@ from dataset_tools import schema
 from .backbones import make_backbones
 from .configuration_seq2seq import Seq2SeqConfig, check_state_batch
 from .episodes import EpisodeBatch, read_training_episodes, split_windows
-from .mdn import MixtureDensityHead, masked_nll, mixture
+from .mdn import MixtureDensityHead, masked_nll, mixture, mode_of_most_likely
 
 
 class Seq2Seq(nn.Module):
@@ -98,12 +98,11 @@ class Seq2Seq(nn.Module):
         prev = self.to_unit(p0)  # (B, A)
         plan = p0.new_zeros(B, M, p0.shape[-1])  # (B, M, A)
         state = self.decoder.start(z_T)
-        rows = torch.arange(B, device=p0.device)  # (B,)
         for t in range(M):
             h = self.decoder.step(prev, state)  # (B, H)
             mean, scale, logits = self.head.params(h)  # (B, K, A), (B, K, A), (B, K)
-            if sampling == "mode":  # the mean of the most likely component, without building the mixture
-                prev = mean[rows, logits.argmax(dim=-1)]  # (B, A)
+            if sampling == "mode":
+                prev = mode_of_most_likely(mean, logits)  # (B, A)
             else:
                 prev = mixture(mean, scale, logits).sample()  # (B, A)
             plan[:, t] = prev
@@ -181,10 +180,10 @@ class Seq2SeqPolicy(PreTrainedPolicy):
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         """Training loss on episode windows (the caller's batch is not modified).
 
-        Batch keys (W = len(observation_delta_indices), see configuration_seq2seq): observation.state
-        (B, W, 18) standardised,
-        action (B, W, 6) physical, observation.phase (B, W, 1), observation.state_is_pad (B, W) and,
-        for the oracle term, observation.hidden_state (B, W, 3) standardised.
+        Batch keys (W = len(observation_delta_indices), see configuration_seq2seq):
+        observation.state (B, W, 18) standardised, action (B, W, 6) physical, observation.phase (B, W, 1),
+        observation.state_is_pad (B, W) and, for the oracle term, observation.hidden_state (B, W, 3)
+        standardised.
         """
         ep = self._episodes(batch)
         hidden = None

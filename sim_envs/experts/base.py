@@ -27,15 +27,14 @@ class Expert(Protocol):
 class PlannedExpert:
     """An expert that plans its whole action sequence at reset() and then plays it back (both of ours).
 
-    Subclasses fill `self._plan` (a list of (6,) actions) and set `self._t = 0` in reset().
+    Subclasses implement reset() and end it with `self._start(plan)` (a list of (6,) actions).
     """
 
     def __init__(self) -> None:
-        self._plan: list[np.ndarray] = []
-        self._t = 0
+        self._start([])
 
-    def reset(self, obs: np.ndarray, info: dict[str, Any], rng: np.random.Generator) -> None:
-        self._plan, self._t = [], 0
+    def _start(self, plan: list[np.ndarray]) -> None:
+        self._plan, self._t = plan, 0
 
     def act(self, obs: np.ndarray, info: dict[str, Any]) -> np.ndarray:
         if self.done:

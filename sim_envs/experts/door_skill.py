@@ -67,5 +67,4 @@ class DoorSkillExpert(PlannedExpert):
         step = 0.9 * ACTION_HIGH.astype(np.float64)
         plan = actions_to(start, skill_viapoints(hidden, start[3:]), step)
         plan += [np.zeros(6)] * self.hold_steps
-        self._plan = plan[:MAX_SKILL_STEPS]
-        self._t = 0
+        self._start(plan[:MAX_SKILL_STEPS])

@@ -51,9 +51,7 @@ class ExplorationExpert(PlannedExpert):
             np.r_[PRESS_X + dx, END_Y + dy, SLIDE_Z + dz, rot],
         ]
         step = 0.999 * ACTION_HIGH.astype(np.float64)
-        self._plan = actions_to(start, waypoints, step)
-        if len(self._plan) > MAX_EXPLORATION_STEPS:
-            raise RuntimeError(
-                f"exploration plan has {len(self._plan)} steps, expected <= {MAX_EXPLORATION_STEPS}"
-            )
-        self._t = 0
+        plan = actions_to(start, waypoints, step)
+        if len(plan) > MAX_EXPLORATION_STEPS:
+            raise RuntimeError(f"exploration plan has {len(plan)} steps, expected <= {MAX_EXPLORATION_STEPS}")
+        self._start(plan)

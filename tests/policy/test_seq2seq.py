@@ -111,7 +111,7 @@ def test_mixture_log_prob_matches_a_direct_computation():
         direct[b] = math.log(total)
     assert torch.allclose(dist.log_prob(x), direct, atol=1e-5)
     best = logits.argmax(-1)
-    assert torch.equal(mode_of_most_likely(dist), mean[torch.arange(B), best])
+    assert torch.equal(mode_of_most_likely(mean, logits), mean[torch.arange(B), best])
 
 
 def test_mixture_head_shapes_and_masked_nll_ignores_padding():
