@@ -1,12 +1,16 @@
 """Door-open env benchmark: throughput against raw mj_step, expert episodes, expert and blind success.
 
 Run (from the repo root):
-    MUJOCO_GL=egl .venv/bin/python bench/bench_env.py --episodes 200 --robustness-steps 10000
+    MUJOCO_GL=egl PYTHONPATH=. .venv/bin/python bench/bench_env.py --episodes 200 --robustness-steps 10000
 
-Prints env control steps/s and physics steps/s next to raw mj_step on the same model in the same run
-(the anchor), their ratio, seconds per expert episode, expert success over N random poses with a 95% Wilson
-interval, the blind baseline (the skill planned at the nominal cabin pose) and a robustness run of random
-actions at the action bounds (no NaN, no MuJoCo warning).
+Throughput, all in the same run on the same model (best of --repeats, the measurements interleaved): raw
+mj_step (the anchor), the env with the compiled impedance controller (sim_envs/_impedance.c) and the env with
+the pure-Python controller (SEQ2SEQ_NATIVE_CONTROLLER=0 path), each as full env steps (controller + physics +
+observation + bookkeeping) and as the controller + physics loop alone, with their ratios to raw mj_step for
+the same number of physics steps. Then seconds per expert episode (both controllers), expert success over N
+random poses with a 95% Wilson interval, the blind baseline (the skill planned at the nominal cabin pose)
+and a robustness run of random actions at the action bounds (no NaN, no MuJoCo warning), on the default env
+(the compiled controller when built).
 """
 
 from __future__ import annotations
@@ -19,7 +23,8 @@ import mujoco
 import numpy as np
 
 from sim_envs.base_env import ACTION_HIGH, N_SUBSTEPS
-from sim_envs.experts import DoorSkillExpert, run_expert_episode
+from sim_envs.experts import DoorSkillExpert, EpisodeRecord, run_expert_episode
+from sim_envs.native_controller import native_status
 from sim_envs.tasks.door_open import NOMINAL_CABIN, DoorOpenEnv
 
 
@@ -34,35 +39,63 @@ def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return max(0.0, mid - half), min(1.0, mid + half)
 
 
-def bench_throughput(env: DoorOpenEnv, control_steps: int) -> dict[str, float]:
-    rng = np.random.default_rng(0)
+def _time_env(env: DoorOpenEnv, actions: np.ndarray) -> float:
     env.reset(seed=0)
-    actions = rng.uniform(-1, 1, (control_steps, 6)) * ACTION_HIGH * 0.3
     t0 = time.perf_counter()
     for k, a in enumerate(actions):
         _, _, term, trunc, _ = env.step(a)
         if term or trunc:
             env.reset(seed=k)
-    t_env = time.perf_counter() - t0
+    return time.perf_counter() - t0
+
+
+def _time_raw(env: DoorOpenEnv, n_phys: int) -> float:
     m, d = env.model, env.data
-    n_phys = control_steps * N_SUBSTEPS
     env.reset(seed=0)
+    step = mujoco.mj_step
     t0 = time.perf_counter()
     for _ in range(n_phys):
-        mujoco.mj_step(m, d)
-    t_raw = time.perf_counter() - t0
+        step(m, d)
+    return time.perf_counter() - t0
+
+
+def _time_controller(env: DoorOpenEnv, n_phys: int) -> float:
     env.reset(seed=0)
     t0 = time.perf_counter()
     env._substeps(n_phys)  # controller + physics only, no observation / bookkeeping
-    t_ctrl = time.perf_counter() - t0
-    return {
-        "env_control_steps_per_s": control_steps / t_env,
-        "env_physics_steps_per_s": n_phys / t_env,
-        "controller_physics_steps_per_s": n_phys / t_ctrl,
-        "raw_mj_step_per_s": n_phys / t_raw,
-        "ratio_env_to_raw": t_raw / t_env,
-        "ratio_controller_to_raw": t_raw / t_ctrl,
-    }
+    return time.perf_counter() - t0
+
+
+def bench_throughput(envs: dict[str, DoorOpenEnv], control_steps: int, repeats: int) -> dict[str, float]:
+    """Best-of-`repeats` timings, interleaved: raw mj_step, then per env (native / python) env steps and the
+    controller + physics loop alone, all for control_steps * N_SUBSTEPS physics steps."""
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (control_steps, 6)) * ACTION_HIGH * 0.3
+    n_phys = control_steps * N_SUBSTEPS
+    anchor = next(iter(envs.values()))
+    best: dict[str, float] = {}
+    for _ in range(repeats):
+        times = {"raw": _time_raw(anchor, n_phys)}
+        for name, env in envs.items():
+            times[f"env_{name}"] = _time_env(env, actions)
+            times[f"controller_{name}"] = _time_controller(env, n_phys)
+        for k, t in times.items():
+            best[k] = min(best.get(k, math.inf), t)
+    out = {"raw_mj_step_per_s": n_phys / best["raw"]}
+    for name in envs:
+        t_env, t_ctrl = best[f"env_{name}"], best[f"controller_{name}"]
+        out[f"{name}: env_control_steps_per_s"] = control_steps / t_env
+        out[f"{name}: env_physics_steps_per_s"] = n_phys / t_env
+        out[f"{name}: controller_physics_steps_per_s"] = n_phys / t_ctrl
+        out[f"{name}: ratio_env_to_raw"] = best["raw"] / t_env
+        out[f"{name}: ratio_controller_to_raw"] = best["raw"] / t_ctrl
+    return out
+
+
+def seconds_per_expert_episode(env: DoorOpenEnv, seeds: range) -> tuple[float, list[EpisodeRecord]]:
+    t0 = time.perf_counter()
+    records = [run_expert_episode(env, s) for s in seeds]
+    return (time.perf_counter() - t0) / max(1, len(seeds)), records
 
 
 def robustness(env: DoorOpenEnv, steps: int, seed: int = 0) -> dict[str, int]:
@@ -89,19 +122,27 @@ def main() -> None:
     parser.add_argument("--blind-episodes", type=int, default=200)
     parser.add_argument("--control-steps", type=int, default=500)
     parser.add_argument("--robustness-steps", type=int, default=10_000)
+    parser.add_argument("--repeats", type=int, default=3, help="throughput: best of this many runs")
+    parser.add_argument(
+        "--python-episodes", type=int, default=20, help="expert episodes timed with the Python controller"
+    )
     parser.add_argument(
         "--seed0", type=int, default=10_000, help="first episode seed (episodes use seed0 + i)"
     )
     args = parser.parse_args()
 
-    env = DoorOpenEnv()
-    tp = bench_throughput(env, args.control_steps)
+    env = DoorOpenEnv()  # the default: the compiled controller when built
+    py_env = DoorOpenEnv(native_controller=False)
+    status = native_status()
+    built = f"built: {status.lib.path}" if status.lib else status.reason
+    print(f"compiled controller                {built}")
+    envs = {"native": env, "python": py_env} if env.controller.native else {"python": py_env}
+    tp = bench_throughput(envs, args.control_steps, args.repeats)
     for k, v in tp.items():
-        print(f"{k:32s} {v:12.2f}")
+        print(f"{k:40s} {v:12.2f}")
 
-    t0 = time.perf_counter()
-    records = [run_expert_episode(env, args.seed0 + i) for i in range(args.episodes)]
-    t_ep = (time.perf_counter() - t0) / max(1, args.episodes)
+    seeds = range(args.seed0, args.seed0 + args.episodes)
+    t_ep, records = seconds_per_expert_episode(env, seeds)
     k = sum(r.success for r in records)
     lo, hi = wilson(k, args.episodes)
     steps = np.mean([len(r) for r in records])
@@ -110,13 +151,26 @@ def main() -> None:
         f"expert success                   {k}/{args.episodes} = {k / args.episodes:.3f} "
         f"(95% Wilson [{lo:.3f}, {hi:.3f}])"
     )
+    path = "native" if env.controller.native else "python"
     print(
-        f"seconds per expert episode       {t_ep:.3f} (mean {steps:.1f} control steps, "
+        f"seconds per expert episode       {t_ep:.3f} ({path} controller; mean {steps:.1f} control steps, "
         f"mean peak contact force {force:.1f} N)"
     )
     failed = [(r.seed, np.round(r.hidden_state, 3).tolist()) for r in records if not r.success]
     if failed:
         print(f"expert failures                  {failed}")
+    if env.controller.native and args.python_episodes > 0:
+        n_py = min(args.python_episodes, args.episodes)
+        t_py, rec_py = seconds_per_expert_episode(py_env, seeds[:n_py])
+        pairs = list(zip(records, rec_py, strict=False))
+        same = all(a.success == b.success and len(a) == len(b) for a, b in pairs)
+        dev = max(
+            (float(np.abs(a.states - b.states).max()) for a, b in pairs if len(a) == len(b)), default=0.0
+        )
+        print(
+            f"seconds per expert episode       {t_py:.3f} (python controller, first {n_py} episodes; "
+            f"same outcomes: {same}, max |obs diff| {dev:.1e})"
+        )
 
     blind = DoorSkillExpert(assumed_hidden_state=NOMINAL_CABIN)
     kb = sum(run_expert_episode(env, args.seed0 + i, skill=blind).success for i in range(args.blind_episodes))
@@ -133,6 +187,7 @@ def main() -> None:
         if rb["nan_obs"] or rb["mujoco_warnings"] or rb["unstable"]:
             raise SystemExit("robustness check failed")
     env.close()
+    py_env.close()
 
 
 if __name__ == "__main__":

@@ -4,6 +4,11 @@ step(a): validate -> clip to the action bounds -> move the impedance target -> N
 with the impedance torque computed from the live kinematics -> 18-D observation. Task files subclass
 `ImpedanceEnv` and only add geometry, the reset distribution and success.
 
+The physics steps run in `ImpedanceController.substeps`: in compiled C (sim_envs/_impedance.c, built by
+`pip install -e .`) by default, one call per control step; in Python when `native_controller=False`,
+SEQ2SEQ_NATIVE_CONTROLLER=0 or the extension is not built (then with one warning). Same law, same results
+to rounding (sim_envs/native_controller.py says which path runs and why).
+
 Rates: physics_dt = 0.002 s (500 Hz), control_dt = 0.1 s (10 Hz), N_SUBSTEPS = 50.
 """
 
@@ -76,6 +81,7 @@ class ImpedanceEnv(gym.Env[Any, np.ndarray], abc.ABC):
         render_width: int = 320,
         render_height: int = 240,
         camera: str = "overview",
+        native_controller: bool | None = None,
     ) -> None:
         if obs_type not in OBS_TYPES:
             raise ValueError(f"obs_type={obs_type!r}, expected one of {OBS_TYPES}")
@@ -96,7 +102,7 @@ class ImpedanceEnv(gym.Env[Any, np.ndarray], abc.ABC):
         self.model = spec.compile()
         self.data = mujoco.MjData(self.model)
         self.gains = gains or ImpedanceGains()
-        self.controller = ImpedanceController(self.model, self.data, self.gains)
+        self.controller = ImpedanceController(self.model, self.data, self.gains, native=native_controller)
         m = self.model
         p = ROBOT_PREFIX
         self._tcp = m.site(p + "tcp").id
@@ -127,7 +133,6 @@ class ImpedanceEnv(gym.Env[Any, np.ndarray], abc.ABC):
         self._unstable = False
         self._renderer: mujoco.Renderer | None = None
         self._vel = np.zeros(6)
-        self._ctrl = self.data.ctrl  # live view, written every physics step
 
     # ---- task hooks ------------------------------------------------------------------------------------
     @abc.abstractmethod
@@ -192,13 +197,9 @@ class ImpedanceEnv(gym.Env[Any, np.ndarray], abc.ABC):
         return self._format_obs(obs), self._reward(info), terminated, truncated, info
 
     def _substeps(self, n: int) -> None:
-        """n physics steps, the impedance torque recomputed from the live kinematics before each."""
-        m, d, compute, ctrl = self.model, self.data, self.controller.compute, self._ctrl
-        step1, step2, copyto = mujoco.mj_step1, mujoco.mj_step2, np.copyto
-        for _ in range(n):
-            step1(m, d)
-            copyto(ctrl, compute())
-            step2(m, d)
+        """n physics steps, the impedance torque recomputed from the live kinematics before each (compiled
+        loop or Python loop, see the module docstring)."""
+        self.controller.substeps(n)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode != "rgb_array":

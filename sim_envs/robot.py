@@ -17,6 +17,12 @@ Edits made with MjSpec (`build_panda_spec`):
   `<accelerometer>` at the tool's centre of mass (to remove its weight and inertia from the reading) and a
   site `tcp` at the tip.
 
+`ImpedanceController` runs the impedance law at every physics step. `compute()` is the law in Python, the
+reference. `substeps(n)` runs the physics steps of a control step: by default in C (`sim_envs/_impedance.c`,
+the same law, Python entered once per call: ~0.3 us instead of ~19 us per physics step) when the extension is
+built; in Python (a loop over compute()) when SEQ2SEQ_NATIVE_CONTROLLER=0, `native=False`, or the extension is
+missing or stale, the latter with one warning saying how to build it (sim_envs/native_controller.py).
+
 Letters: nv = number of dofs of the whole model, n = 7 arm joints.
 """
 
@@ -25,10 +31,12 @@ from __future__ import annotations
 import importlib.util
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Final
+from typing import Any, Final
 
 import mujoco
 import numpy as np
+
+from sim_envs.native_controller import NativeLoop, native_status, use_native
 
 ASSETS_DIR: Final = Path(__file__).parent / "assets"
 PANDA_XML: Final = ASSETS_DIR / "panda.xml"
@@ -181,10 +189,28 @@ class ImpedanceController:
     v = J qd. N = I - J^T Jbar^T is the dynamically consistent nullspace projector with
     Jbar^T = Lambda J M^-1 and Lambda = (J M^-1 J^T)^-1 (mj_solveM). qfrc_bias = gravity + Coriolis, so the
     tool's weight is carried and a target equal to the current pose holds the arm at rest.
+
+    Two paths, one law: `compute()` is the law in Python (the reference, one torque for the current
+    kinematics); `substeps(n)` runs n physics steps mj_step1 -> torque -> data.ctrl -> mj_step2, in C when the
+    compiled extension `sim_envs._impedance` is built (`native` is True: Python is entered once per call),
+    else as a Python loop over compute(). `native=None` (default) picks C when available, unless
+    SEQ2SEQ_NATIVE_CONTROLLER=0; without the build it falls back to Python with one warning per process
+    (rules in sim_envs/native_controller.py). The C loop reads the target, gains and buffers below in place,
+    so `set_target` and in-place edits take effect at the next step in both paths.
     """
 
+    # Attributes that are views into MjData or into the controller's own buffers: rebuilt by `_bind_views`
+    # (after unpickling, or when `data` was replaced), never pickled.
+    _VIEWS: Final = ("jacp", "jacr", "J", "JT", "JMinv", "qd", "q", "bias", "site_pos", "site_mat")
+    _VIEWS_OWN: Final = ("e_pos", "e_rot")
+
     def __init__(
-        self, model: mujoco.MjModel, data: mujoco.MjData, gains: ImpedanceGains, prefix: str = ROBOT_PREFIX
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        gains: ImpedanceGains,
+        prefix: str = ROBOT_PREFIX,
+        native: bool | None = None,
     ) -> None:
         self.model, self.data, self.gains = model, data, gains
         self.site_id = model.site(prefix + "tcp").id
@@ -195,23 +221,11 @@ class ImpedanceController:
         self.dsl = slice(int(self.dof[0]), int(self.dof[0]) + 7)
         self.qsl = slice(int(self.qadr[0]), int(self.qadr[0]) + 7)
         self.jac = np.zeros((6, model.nv))  # (6, nv)
-        self.jacp, self.jacr = self.jac[:3], self.jac[3:]
         self.jminv = np.zeros((6, model.nv))  # (6, nv) J M^-1
-        # Views into live memory, made once: the per-step code below only calls ufuncs with `out=`, since
-        # it runs 500 times per simulated second in Python.
-        self.J = self.jac[:, self.dsl]  # (6, n)
-        self.JT = self.J.T  # (n, 6)
-        self.JMinv = self.jminv[:, self.dsl]  # (6, n)
-        self.qd = data.qvel[self.dsl]  # (n,)
-        self.q = data.qpos[self.qsl]  # (n,)
-        self.bias = data.qfrc_bias[self.dsl]  # (n,)
-        self.site_pos = data.site_xpos[self.site_id]  # (3,)
-        self.site_mat = data.site_xmat[self.site_id]  # (9,)
         self.quat = np.zeros(4)
         self.quat_t = np.zeros(4)
         self.quat_err = np.zeros(4)
         self.wrench = np.zeros(6)  # (6,) commanded Cartesian wrench
-        self.e_pos, self.e_rot = self.wrench[:3], self.wrench[3:]
         self.v = np.zeros(6)  # (6,) tcp twist
         self.lam_inv = np.zeros((6, 6))  # (6, 6) J M^-1 J^T, then its Cholesky factor
         self.y6 = np.zeros(6)
@@ -228,8 +242,46 @@ class ImpedanceController:
         self.lo, self.hi = -TORQUE_LIMITS, TORQUE_LIMITS
         self.emax_pos, self.emax_rot = gains.max_pos_error, gains.max_rot_error
         self.kn, self.dn = gains.nullspace_stiffness, gains.nullspace_damping
+        self._bind_views()
+        self._loop: NativeLoop | None = None
+        self.native = use_native(native)
+
+    def _bind_views(self) -> None:
+        """Views into live memory, made once (and again if `data` is replaced or after unpickling): the
+        per-step code below only calls ufuncs with `out=`, since it runs 500 times per simulated second."""
+        d = self.data
+        self.jacp, self.jacr = self.jac[:3], self.jac[3:]
+        self.J = self.jac[:, self.dsl]  # (6, n)
+        self.JT = self.J.T  # (n, 6)
+        self.JMinv = self.jminv[:, self.dsl]  # (6, n)
+        self.qd = d.qvel[self.dsl]  # (n,)
+        self.q = d.qpos[self.qsl]  # (n,)
+        self.bias = d.qfrc_bias[self.dsl]  # (n,)
+        self.site_pos = d.site_xpos[self.site_id]  # (3,)
+        self.site_mat = d.site_xmat[self.site_id]  # (9,)
+        self.e_pos, self.e_rot = self.wrench[:3], self.wrench[3:]
+        self._bound = (self.model._address, self.data._address)
+
+    def select_path(self, native: bool | None = None) -> bool:
+        """Choose the path of `substeps` again (same rules as the constructor); returns `self.native`."""
+        self.native = use_native(native)
+        self._loop = None
+        return self.native
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        for name in (*self._VIEWS, *self._VIEWS_OWN, "_loop", "_bound"):
+            state.pop(name, None)
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind_views()  # the unpickled MjData is a new object: views into the old one would be copies
+        self._loop = None
 
     def set_target(self, pos: np.ndarray, mat: np.ndarray) -> None:
+        """Target position (3,) and rotation matrix (3, 3), written in place: the native context points at
+        `target_pos` and `quat_t`, so the next step of either path uses them."""
         self.target_pos[:] = pos
         self.target_mat[:] = mat
         mujoco.mju_mat2Quat(self.quat_t, self.target_mat.reshape(9))
@@ -278,6 +330,38 @@ class ImpedanceController:
         np.minimum(tau, self.hi, out=tau)
         np.maximum(tau, self.lo, out=tau)
         return tau
+
+    def substeps(self, n: int, stop_on_nonfinite: bool = False) -> int:
+        """n physics steps, each mj_step1 -> torque (the law of `compute`) -> data.ctrl -> mj_step2.
+
+        In C if `self.native`, else in Python. Returns the number of steps done: n, or fewer only with
+        `stop_on_nonfinite`, which stops after the first step whose torque is not finite (default: go on,
+        the env checks stability after the control step). A MuJoCo error raises mujoco.FatalError."""
+        if self._bound != (self.model._address, self.data._address):
+            self._bind_views()  # `data` (or `model`) was replaced: rebind, the native context follows
+        if self.native:
+            loop = self._loop
+            if loop is None or loop.signature != NativeLoop.signature_of(self):
+                lib = native_status().lib
+                assert lib is not None  # self.native is True only when the library loaded
+                loop = self._loop = NativeLoop(self, lib)
+            return loop.run(n, stop_on_nonfinite)
+        m, d, compute, ctrl = self.model, self.data, self.compute, self.data.ctrl
+        step1, step2, copyto = mujoco.mj_step1, mujoco.mj_step2, np.copyto
+        if not stop_on_nonfinite:
+            for _ in range(n):
+                step1(m, d)
+                copyto(ctrl, compute())
+                step2(m, d)
+            return n
+        for k in range(n):
+            step1(m, d)
+            tau = compute()
+            copyto(ctrl, tau)
+            step2(m, d)
+            if not np.all(np.isfinite(tau)):
+                return k + 1
+        return n
 
 
 def solve_home_ik(

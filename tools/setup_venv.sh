@@ -5,7 +5,21 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV=${VENV:-.venv}
 stamp="$VENV/.installed"
-if [ -f "$stamp" ] && [ "$stamp" -nt pyproject.toml ] && "$VENV/bin/python" -c 'import lerobot_policy_seq2seq' 2>/dev/null; then
+# The install also compiles the optional C extension sim_envs._impedance (the fast impedance controller,
+# setup.py) in place. Reinstall when the build files or the C source changed, or when the stamp says the
+# extension was built but it is gone (git clean); a build that failed (no compiler) is not retried until
+# one of those files changes.
+up_to_date() {
+  [ -f "$stamp" ] || return 1
+  for f in pyproject.toml setup.py sim_envs/_impedance.c; do
+    [ "$stamp" -nt "$f" ] || return 1
+  done
+  "$VENV/bin/python" -c 'import lerobot_policy_seq2seq' 2>/dev/null || return 1
+  if grep -qx 'native=1' "$stamp" && ! "$VENV/bin/python" -c 'import sim_envs._impedance' 2>/dev/null; then
+    return 1
+  fi
+}
+if up_to_date; then
   exit 0
 fi
 if [ ! -x "$VENV/bin/python" ]; then
@@ -16,4 +30,11 @@ fi
 echo ">> installing lerobot-seq2seq and its dependencies into $VENV (first time: a few minutes)"
 "$VENV/bin/python" -m pip install --quiet --upgrade pip
 "$VENV/bin/python" -m pip install --quiet -e ".[dev]"
-touch "$stamp"
+if "$VENV/bin/python" -c 'import sim_envs._impedance' 2>/dev/null; then
+  echo native=1 >"$stamp"
+else
+  echo ">> note: the compiled impedance controller (sim_envs/_impedance.c) was not built (no C compiler or" \
+    "Python headers?): the envs run the ~3x slower Python controller. Install gcc, then touch setup.py and" \
+    "rerun this script." >&2
+  echo native=0 >"$stamp"
+fi
