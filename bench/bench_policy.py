@@ -1,9 +1,10 @@
 """Seq2Seq vs LeRobot ACT on CPU: planning latency and training throughput, in one run.
 
-(1) Planning latency: Seq2Seq encodes a 30-step exploration and decodes M = 50 via-points (batch 1) vs
-    ACT's `predict_action_chunk` for a 50-step chunk on the same 18-D input (ACT at its default size,
-    the 18-D vector given as `observation.state` and `observation.environment_state`, as ACT needs an
-    environment state when it has no camera).
+(1) Planning latency: Seq2Seq encodes a 30-step exploration and decodes M = 50 via-points (batch 1, the
+    policy's planner; the step-by-step reference loop is printed beside it) vs ACT's
+    `predict_action_chunk` for a 50-step chunk on the same 18-D input (ACT at its default size, the 18-D
+    vector given as `observation.state` and `observation.environment_state`, as ACT needs an environment
+    state when it has no camera).
 (2) Training throughput on a 50-episode dataset at equal batch size: samples/s of LeRobot's dataloader
     alone (each policy's own windows), of the model step alone (forward + backward + AdamW) and of both
     together (loader + step, the way lerobot-train runs them with num_workers=0).
@@ -113,13 +114,27 @@ def main() -> None:
     print(f"   seq2seq: encode T=30 + decode M=50 ({n_s2s / 1e6:.2f} M params); ACT: predict_action_chunk 50 "
           f"({n_act / 1e6:.2f} M params)")  # fmt: skip
     threads = torch.get_num_threads()
+
+    # A size option beside the default: one decoder layer instead of two (planning cost is per layer).
+    s2s_1 = make_policy(
+        Seq2SeqConfig(device="cpu", max_exploration_steps=30, max_skill_steps=50, n_decoder_layers=1),
+        ds_meta=meta,
+    ).eval()
+
+    def stepwise() -> None:  # the reference loop the planner replaces (Seq2Seq.plan_stepwise)
+        z_T = s2s.model.last(s2s.model.encode(obs, act), lengths)
+        s2s.model.plan_stepwise(z_T, act.sum(dim=1))
+
     for n_threads in sorted({1, threads}):
         torch.set_num_threads(n_threads)
         with torch.inference_mode():
             t_s2s = timeit(lambda: s2s.plan_from_exploration(obs, act, lengths), repeats=30)
+            t_ref = timeit(stepwise, repeats=30)
             t_act = timeit(lambda: act_pol.predict_action_chunk(batch_act), repeats=30)
+            t_one = timeit(lambda: s2s_1.plan_from_exploration(obs, act, lengths), repeats=30)
         print(f"torch threads {n_threads}: seq2seq {t_s2s * 1e3:7.2f} ms   ACT {t_act * 1e3:7.2f} ms   "
-              f"ACT / seq2seq {t_act / t_s2s:5.2f} x")  # fmt: skip
+              f"ACT / seq2seq {t_act / t_s2s:5.2f} x   (stepwise loop {t_ref * 1e3:6.2f} ms, "
+              f"1 decoder layer {t_one * 1e3:5.2f} ms)")  # fmt: skip
     torch.set_num_threads(threads)
 
     # ---- (2) training throughput ----------------------------------------------------------------------

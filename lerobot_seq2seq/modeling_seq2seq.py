@@ -25,10 +25,11 @@ from torch import Tensor, nn
 
 from dataset_tools import schema
 
-from .backbones import make_backbones
+from .backbones import TransformerDecoder, make_backbones
 from .configuration_seq2seq import Seq2SeqConfig, check_state_batch
 from .episodes import EpisodeBatch, read_training_episodes, split_windows
 from .mdn import MixtureDensityHead, masked_nll, mixture, mode_of_most_likely
+from .planner import GreedyTransformerPlanner
 
 
 class Seq2Seq(nn.Module):
@@ -54,6 +55,11 @@ class Seq2Seq(nn.Module):
         self.register_buffer("action_scale", torch.ones(A))
         self.register_buffer("viapoint_loc", torch.zeros(A))
         self.register_buffer("viapoint_scale", torch.ones(A))
+        self._planner = (
+            GreedyTransformerPlanner(self.decoder, self.head)
+            if isinstance(self.decoder, TransformerDecoder)
+            else None
+        )
 
     def to_unit(self, p: Tensor) -> Tensor:
         return (p - self.viapoint_loc) / self.viapoint_scale  # (..., A)
@@ -92,8 +98,18 @@ class Seq2Seq(nn.Module):
         """Decode via-points autoregressively from z_T (B, Z) and the skill's start target p0 (B, A).
 
         Returns all M_max via-points (B, M, A), relative to the episode start, and the planned lengths
-        (B,), the most likely skill length given z_T.
+        (B,), the most likely skill length given z_T. Mode planning with the Transformer in eval mode runs
+        `GreedyTransformerPlanner` (same function, a quarter of the time at batch 1); everything else runs
+        the step-by-step reference loop `plan_stepwise`.
         """
+        lengths = self.length_head(z_T).argmax(dim=-1) + 1  # (B,)
+        if sampling == "mode" and self._planner is not None and not self.training:
+            return self.from_unit(self._planner(z_T, self.to_unit(p0))), lengths
+        return self.plan_stepwise(z_T, p0, sampling), lengths
+
+    @torch.no_grad()
+    def plan_stepwise(self, z_T: Tensor, p0: Tensor, sampling: str = "mode") -> Tensor:
+        """The reference planning loop over `decoder.step` and the mixture head: via-points (B, M, A)."""
         B, M = z_T.shape[0], self.config.max_skill_steps
         prev = self.to_unit(p0)  # (B, A)
         plan = p0.new_zeros(B, M, p0.shape[-1])  # (B, M, A)
@@ -106,8 +122,7 @@ class Seq2Seq(nn.Module):
             else:
                 prev = mixture(mean, scale, logits).sample()  # (B, A)
             plan[:, t] = prev
-        lengths = self.length_head(z_T).argmax(dim=-1) + 1  # (B,)
-        return self.from_unit(plan), lengths
+        return self.from_unit(plan)
 
 
 class Seq2SeqPolicy(PreTrainedPolicy):
