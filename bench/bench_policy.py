@@ -58,12 +58,14 @@ def act_policy() -> ACTPolicy:
     return ACTPolicy(cfg)
 
 
-def delta(cfg, fps: int, keys: list[str]) -> dict[str, list[float]]:
+def delta(cfg, fps: int, keys: list[str]) -> dict[str, list[float]] | None:
+    """delta_timestamps the way lerobot-train resolves them (None: single frames)."""
     out = {}
     if cfg.observation_delta_indices is not None:
         out = {k: [i / fps for i in cfg.observation_delta_indices] for k in keys}
-    out[ACTION] = [i / fps for i in cfg.action_delta_indices]
-    return out
+    if cfg.action_delta_indices is not None:
+        out[ACTION] = [i / fps for i in cfg.action_delta_indices]
+    return out or None
 
 
 def loader(ds: LeRobotDataset, batch_size: int, drop_n_last_frames: int = 0) -> torch.utils.data.DataLoader:
@@ -139,16 +141,25 @@ def main() -> None:
 
     # ---- (2) training throughput ----------------------------------------------------------------------
     print(f"\n== training throughput (50 episodes, batch {B}, CPU, torch threads {torch.get_num_threads()})")
+    # The window rows read a copy of the dataset without the episode context, as a dataset recorded
+    # before it would be (LeRobot would window the context column too).
+    root_windows = tmp / "door_like_windows"
+    write_dataset(root_windows, make_episodes(50, seed=0, T=30, M=36), context_frames=None)
     rows = []
-    for name, pcfg in (
-        ("seq2seq", Seq2SeqConfig(device="cpu", max_exploration_steps=30, max_skill_steps=40)),
-        ("seq2seq anchor_frames=16", Seq2SeqConfig(device="cpu", max_exploration_steps=30, max_skill_steps=40,
-                                                   anchor_frames=16)),
+    size = {"device": "cpu", "max_exploration_steps": 30, "max_skill_steps": 40}
+    for name, pcfg, data_root in (
+        ("seq2seq, episode context", Seq2SeqConfig(**size), root),
+        ("seq2seq, windows", Seq2SeqConfig(**size, episode_context=False), root_windows),
+        ("seq2seq, windows, anchor_frames=16",
+         Seq2SeqConfig(**size, episode_context=False, anchor_frames=16), root_windows),
     ):  # fmt: skip
-        policy = make_policy(pcfg, ds_meta=meta)
-        pre, _ = make_pre_post_processors(pcfg, dataset_stats=meta.stats)
-        keys = [k for k in meta.features if k.startswith("observation.")]
-        ds = LeRobotDataset("local/synthetic", root=root, delta_timestamps=delta(pcfg, meta.fps, keys))
+        data_meta = LeRobotDatasetMetadata("local/synthetic", root=data_root)
+        policy = make_policy(pcfg, ds_meta=data_meta)
+        pre, _ = make_pre_post_processors(pcfg, dataset_stats=data_meta.stats)
+        keys = [k for k in data_meta.features if k.startswith("observation.")]
+        ds = LeRobotDataset(
+            "local/synthetic", root=data_root, delta_timestamps=delta(pcfg, data_meta.fps, keys)
+        )
         dl = loader(ds, B, getattr(pcfg, "drop_n_last_frames", 0))
         data_rate = loader_rate(dl, B, args.batches)
         batch = pre(next(iter(dl)))
@@ -161,12 +172,12 @@ def main() -> None:
             opt.step()
 
         t_step = timeit(step, repeats=args.seq2seq_steps, warmup=2)
-        rows.append((name, len(pcfg.observation_delta_indices), data_rate, B / t_step))
+        rows.append((name, len(pcfg.observation_delta_indices or [0]), data_rate, B / t_step))
 
     act_train = act_policy()
     act_train.train()
     ds_act = LeRobotDataset(
-        "local/synthetic", root=root, delta_timestamps=delta(act_train.config, meta.fps, [])
+        "local/synthetic", root=root_windows, delta_timestamps=delta(act_train.config, meta.fps, [])
     )  # ACT reads one observation frame and a 50-step action chunk
     act_data = loader_rate(loader(ds_act, B), B, args.batches)
     x = torch.randn(B, 18)
@@ -187,11 +198,11 @@ def main() -> None:
     t_act_step = timeit(act_step, repeats=args.act_steps, warmup=1)
     rows.append(("ACT (default size)", 50, act_data, B / t_act_step))
 
-    print(f"{'policy':26s} {'window':>6s} {'loader/s':>9s} {'model/s':>9s} {'both/s':>8s}")
+    print(f"{'policy':34s} {'window':>6s} {'loader/s':>9s} {'model/s':>9s} {'both/s':>8s}")
     both = {}
     for name, window, data_rate, model_rate in rows:
         both[name] = 1 / (1 / data_rate + 1 / model_rate)
-        print(f"{name:26s} {window:6d} {data_rate:9.1f} {model_rate:9.1f} {both[name]:8.1f}")
+        print(f"{name:34s} {window:6d} {data_rate:9.1f} {model_rate:9.1f} {both[name]:8.1f}")
     ref = both["ACT (default size)"]
     for name in both:
         if name.startswith("seq2seq"):

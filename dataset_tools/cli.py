@@ -1,4 +1,4 @@
-"""`seq2seq-dataset`: record, convert, validate, info, subset, push, pull (`--help` on each).
+"""`seq2seq-dataset`: record, convert, validate, info, subset, add-context, push, pull (`--help` on each).
 
 Exit codes: 0 success, 1 invalid input or dataset (every problem listed), 2 bad command line,
 130 interrupted (a recording can be continued with --resume).
@@ -11,8 +11,9 @@ import logging
 import os
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
+from dataset_tools import schema
 from dataset_tools.errors import DatasetInputError
 
 if TYPE_CHECKING:
@@ -24,6 +25,7 @@ EXAMPLES = """examples:
   seq2seq-dataset validate data/door_open
   seq2seq-dataset info data/door_open --plot door_open.png
   seq2seq-dataset subset data/door_open --n 10 --seed 0 --root data/door_open_n10
+  seq2seq-dataset add-context data/old_door --out data/old_door_ctx
   seq2seq-dataset push data/door_open --repo-id me/door_open
   seq2seq-dataset pull me/door_open --root data/door_open
 """
@@ -33,6 +35,39 @@ def _add_target(p: argparse.ArgumentParser) -> None:
     p.add_argument("--root", type=Path, required=True, help="dataset folder to create (must not exist)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing --root")
     p.add_argument("--repo-id", default=None, help="repo id stored with the dataset (default local/<name>)")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"{text!r}, expected a whole number >= 1")
+    return n
+
+
+def _add_context_flags(p: argparse.ArgumentParser, allow_none: bool = True) -> None:
+    g = p.add_mutually_exclusive_group()
+    g.add_argument(
+        "--context-frames",
+        type=_positive_int,
+        default=schema.CONTEXT_FRAMES,
+        metavar="N",
+        help=f"room for N frames in the per-frame episode context {schema.CONTEXT} (training data; "
+        f"default {schema.CONTEXT_FRAMES}); every episode must have at most N frames",
+    )
+    if allow_none:
+        g.add_argument("--no-context", action="store_true", help=f"write no {schema.CONTEXT} column")
+
+
+def _context_frames(args: argparse.Namespace) -> int | None:
+    return None if getattr(args, "no_context", False) else int(args.context_frames)
+
+
+def _target(args: argparse.Namespace) -> dict[str, Any]:
+    """The keyword arguments of `_add_target` + `_add_context_flags` for the commands that create datasets."""
+    return {"overwrite": args.overwrite, "repo_id": args.repo_id, "context_frames": _context_frames(args)}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -60,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--videos", action="store_true", help="also store a camera video (off by default)")
     p.add_argument("--max-attempts", type=int, default=None, help="give up after this many rollouts")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_context_flags(p)
 
     p = sub.add_parser(
         "convert",
@@ -70,12 +106,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mapping", type=Path, required=True, help="YAML or JSON mapping file")
     p.add_argument("--input", nargs="+", required=True, help="episode files and/or folders of them")
     _add_target(p)
+    _add_context_flags(p)
 
     p = sub.add_parser("validate", help="check a dataset; non-zero exit listing every problem")
     p.add_argument("root", type=Path)
     p.add_argument("--no-load", action="store_true", help="skip the final LeRobotDataset load")
 
-    p = sub.add_parser("info", help="episodes, frames, phase lengths, success rate, hidden-state ranges")
+    p = sub.add_parser(
+        "info", help="episodes, frames, phase lengths, success rate, hidden-state ranges, context"
+    )
     p.add_argument("root", type=Path)
     p.add_argument("--plot", type=Path, default=None, help="also write a PNG summary plot here")
 
@@ -85,6 +124,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--include-failed", action="store_true", help="draw from failed episodes too")
     _add_target(p)
+    _add_context_flags(p)
+
+    p = sub.add_parser(
+        "add-context",
+        help=f"a copy of a dataset with the episode context {schema.CONTEXT}",
+        description=f"Write a copy of SRC (same episodes, same sidecars) with the per-frame episode context "
+        f"{schema.CONTEXT} (re)built from its frames: how datasets written before it existed are "
+        "upgraded for training. --out SRC --overwrite upgrades in place (atomically).",
+    )
+    p.add_argument("src", type=Path, metavar="SRC", help="the dataset to copy")
+    p.add_argument("--out", type=Path, required=True, help="dataset folder to create (must not exist)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_context_flags(p, allow_none=False)
 
     for name, helptext in (
         ("push", "upload a dataset to a Hub dataset repo"),
@@ -133,12 +186,11 @@ def run(args: argparse.Namespace) -> int:
                 args.root,
                 seed=args.seed,
                 resume=args.resume,
-                overwrite=args.overwrite,
                 keep_failed=args.keep_failed,
                 videos=args.videos,
                 max_attempts=args.max_attempts,
-                repo_id=args.repo_id,
                 progress=not args.no_progress,
+                **_target(args),
             )
         except KeyboardInterrupt:
             print(
@@ -151,7 +203,7 @@ def run(args: argparse.Namespace) -> int:
     elif cmd == "convert":
         from dataset_tools.convert import convert
 
-        out = convert(args.input, args.mapping, args.root, overwrite=args.overwrite, repo_id=args.repo_id)
+        out = convert(args.input, args.mapping, args.root, **_target(args))
         print(f"wrote {out}")
     elif cmd == "validate":
         from dataset_tools.validate import validate
@@ -173,13 +225,18 @@ def run(args: argparse.Namespace) -> int:
         from dataset_tools.subset import subset
 
         out = subset(
+            args.src, args.root, args.n, seed=args.seed, include_failed=args.include_failed, **_target(args)
+        )
+        print(f"wrote {out}")
+    elif cmd == "add-context":
+        from dataset_tools.add_context import add_context
+
+        out = add_context(
             args.src,
-            args.root,
-            args.n,
-            seed=args.seed,
+            args.out,
+            context_frames=int(args.context_frames),
             overwrite=args.overwrite,
-            include_failed=args.include_failed,
-            repo_id=args.repo_id,
+            progress=not args.no_progress,
         )
         print(f"wrote {out}")
     elif cmd == "push":

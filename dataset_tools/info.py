@@ -1,4 +1,5 @@
-"""Summary of a dataset: episodes, frames, exploration/skill lengths, success rate, hidden-state ranges."""
+"""Summary of a dataset: episodes, frames, exploration/skill lengths, success rate, hidden-state ranges,
+episode context."""
 
 from __future__ import annotations
 
@@ -30,6 +31,7 @@ def summarize(root: str | Path) -> dict[str, Any]:
     if hidden:
         h = np.stack(hidden)  # (E, 3)
         ranges = {n: (float(h[:, j].min()), float(h[:, j].max())) for j, n in enumerate(schema.HIDDEN_NAMES)}
+    ctx = info["features"].get(schema.CONTEXT)
     return {
         "root": str(root),
         "fps": info["fps"],
@@ -42,6 +44,7 @@ def summarize(root: str | Path) -> dict[str, Any]:
         "hidden_state_ranges": ranges,
         "tasks": sorted({e.task for e in eps if e.task}),
         "features": sorted(info["features"]),
+        "context_frames": None if ctx is None else schema.context_frames_of(ctx["shape"]),  # L, None: none
     }
 
 
@@ -67,6 +70,14 @@ def format_summary(s: dict[str, Any]) -> str:
             lines.append(f"  {n:<12} [{lo:+.4f}, {hi:+.4f}]")
     else:
         lines.append("hidden state  none")
+    L = s["context_frames"]
+    if L is None:
+        lines.append(f"context      none (no {schema.CONTEXT}; `seq2seq-dataset add-context` adds it)")
+    else:
+        lines.append(
+            f"context      {schema.CONTEXT}: L = {L} frames x {schema.CONTEXT_CHANNELS} channels "
+            f"(longest episode {s['length']['max']})"
+        )
     return "\n".join(lines)
 
 

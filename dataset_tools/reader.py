@@ -30,16 +30,56 @@ def data_files(root: str | Path) -> list[Path]:
     return sorted((Path(root) / "data").glob("chunk-*/file-*.parquet"))
 
 
-def load_frames(root: str | Path, with_file: bool = False) -> pd.DataFrame:
-    """Every frame of the dataset, sorted by global index (`with_file`: plus a `_file` column)."""
+def load_frames(root: str | Path, with_file: bool = False, exclude: tuple[str, ...] = ()) -> pd.DataFrame:
+    """Every frame of the dataset, sorted by global index (`with_file`: plus a `_file` column; `exclude`:
+    columns not to read, e.g. the wide `observation.context`)."""
+    import pyarrow.parquet as pq
+
     files = data_files(root)
     if not files:
         raise FileNotFoundError(f"{root}: no data/chunk-*/file-*.parquet files")
-    parts = [pd.read_parquet(f) for f in files]
+    parts = [
+        pd.read_parquet(
+            f, columns=[c for c in pq.read_schema(f).names if c not in exclude] if exclude else None
+        )
+        for f in files
+    ]
     if with_file:
         parts = [p.assign(_file=str(f)) for p, f in zip(parts, files, strict=True)]
     df = pd.concat(parts, ignore_index=True)
     return df.sort_values("index", kind="stable").reset_index(drop=True)
+
+
+def load_context(root: str | Path, width: int) -> np.ndarray:
+    """The `observation.context` of every frame as one (N, width) float32 array, in global index order
+    (the row order of `load_frames`). ValueError naming the first row whose value is not `width` numbers."""
+    import pyarrow as pa
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    index_parts, ctx_parts = [], []
+    for f in data_files(root):
+        t = pq.read_table(f, columns=["index", schema.CONTEXT])
+        col = t.column(schema.CONTEXT).combine_chunks()
+        index = t.column("index").to_numpy()
+        if not (pa.types.is_list(col.type) or pa.types.is_fixed_size_list(col.type)):
+            raise ValueError(
+                f"{f}: {schema.CONTEXT} is {col.type}, expected a list of {width} float32 per row"
+            )
+        lengths = pc.fill_null(pc.list_value_length(col), -1).to_numpy()
+        bad = np.flatnonzero(lengths != width)
+        if bad.size:
+            r = int(bad[0])
+            got = "null" if lengths[r] < 0 else f"{lengths[r]} values"
+            raise ValueError(f"{f}: frame with index {index[r]} has {got}, expected {width} numbers")
+        flat = col.flatten()  # the values of the rows (ListArray offsets and FixedSizeList slicing honoured)
+        values = np.asarray(pc.fill_null(flat.cast(pa.float32()), np.nan).to_numpy(), dtype=np.float32)
+        ctx_parts.append(values.reshape(len(index), width))  # (n, width)
+        index_parts.append(index)
+    if not ctx_parts:
+        raise FileNotFoundError(f"{root}: no data/chunk-*/file-*.parquet files")
+    order = np.argsort(np.concatenate(index_parts), kind="stable")
+    return np.concatenate(ctx_parts)[order]
 
 
 def stack(col: pd.Series, dim: int | None = None) -> np.ndarray:
@@ -56,7 +96,7 @@ def read_episodes(root: str | Path, episodes: list[int] | None = None) -> list[E
     """The episodes of the dataset at `root` (all, or those listed, in that order), with sidecar facts."""
     root = Path(root)
     info = load_info(root)
-    df = load_frames(root)
+    df = load_frames(root, exclude=(schema.CONTEXT,))  # derived from the other columns; wide
     tasks_path = root / "meta" / "tasks.parquet"
     task_of: dict[int, str] = {}
     if tasks_path.is_file():

@@ -7,6 +7,10 @@ episodes are in, they are rewritten into `<root>` in one go (one data file) and 
 
 Attempt k uses seed `seed + k`. Failed expert episodes are left out (their seeds are skipped, and counted
 in the dataset sidecar) unless `keep_failed`, which keeps them with `success: false` in the episode sidecar.
+
+The dataset gets an L = `context_frames` episode context (`observation.context`, None: none); a resumed
+recording keeps the one its partial folder has. A kept rollout longer than L stops the recording with a
+`RecordError` (dropping it would bias the dataset towards short episodes), before it is saved.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from dataset_tools import schema
-from dataset_tools.episode import as_episode, episode_problems
+from dataset_tools.episode import as_episode, context_problems, episode_problems
 from dataset_tools.reader import read_episodes
 from dataset_tools.writer import EpisodeWriter, check_target, write_episodes
 
@@ -126,6 +130,7 @@ def record(
     progress: bool = True,
     expert: Callable[..., Any] | None = None,
     env: Any = None,
+    context_frames: int | None = schema.CONTEXT_FRAMES,
 ) -> Path:
     """Record `episodes` kept expert episodes of `env_name` into `root`. `expert`/`env` override the sim."""
     root = Path(root).absolute()
@@ -134,6 +139,8 @@ def record(
     max_attempts = max_attempts if max_attempts is not None else 3 * episodes + 10
     if episodes < 1:
         raise RecordError(f"--episodes {episodes}, expected >= 1")
+    if context_frames is not None and context_frames < 1:
+        raise RecordError(f"--context-frames {context_frames}, expected >= 1 (or --no-context)")
     if resume:
         if not (partial / STATE_FILE).is_file():
             where = f"{root} is complete" if root.exists() else f"no interrupted recording at {partial}"
@@ -185,10 +192,19 @@ def record(
             with_hidden_state=True,
             extra_features=extra_features,
             use_videos=videos,
+            context_frames=context_frames,
         )
 
     if partial.exists():
         writer = open_writer(None)
+        if writer.context_frames != context_frames:
+            logger.warning(
+                "resuming %s with its context_frames=%s (asked for %s): one recording, one context",
+                partial,
+                writer.context_frames,
+                context_frames,
+            )
+            context_frames = writer.context_frames
         done_seeds = [int(r["seed"]) for r in writer.rows if r.get("seed") is not None]
         if done_seeds:  # a kill between checkpoint and state write: never redo a saved seed
             st.attempts = max(st.attempts, max(done_seeds) - seed + 1)
@@ -220,6 +236,16 @@ def record(
                 if partial.exists():
                     _write_state(partial, st)
                 continue
+            if context_problems([ep], context_frames):
+                saved = (
+                    f"the {kept} episode(s) saved so far are in {partial}" if kept else "nothing was saved"
+                )
+                raise RecordError(
+                    f"{ep.source}: episode {kept}, field '{schema.CONTEXT}': {len(ep)} frames, more than the "
+                    f"{context_frames} the episode context holds (expected at most {context_frames}). "
+                    f"Recording stopped before saving it ({saved}); start over with --overwrite "
+                    f"--context-frames {len(ep)} (or larger), or --no-context"
+                )
             frames = None
             if grab is not None:
                 T = len(np.asarray(rec.states))
@@ -267,6 +293,7 @@ def record(
         overwrite=overwrite,
         with_hidden_state=True,
         dataset_info=info,
+        context_frames=context_frames,
     )
     shutil.rmtree(partial)
     return root

@@ -28,11 +28,13 @@ def subset(
     overwrite: bool = False,
     include_failed: bool = False,
     repo_id: str | None = None,
+    context_frames: int | None = schema.CONTEXT_FRAMES,
 ) -> Path:
     """Write `n` episodes of `src`, drawn without replacement by `seed`, to `root`.
 
     Only successful episodes are candidates unless `include_failed`. Reproducible for (src, n, seed), and
-    nested across n for one seed (see `choose`).
+    nested across n for one seed (see `choose`). The subset gets an L = `context_frames` episode context
+    (None: none), whatever the source has.
     """
     src, root = Path(src), Path(root)
     check_target(root.absolute(), overwrite)
@@ -75,4 +77,5 @@ def subset(
             "source_episodes": chosen,
             "source_info": src_info,
         },
+        context_frames=context_frames,
     )

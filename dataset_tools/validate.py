@@ -2,8 +2,11 @@
 
 Checks: info.json features (keys, dtypes, shapes), every value finite, timestamps strictly increasing
 and frame indices consecutive per episode, exploration then skill (both non-empty), hidden-state labels
-present or absent consistently (feature and sidecar), the sidecar agreeing with the data, and that
-`LeRobotDataset` itself loads the folder.
+present or absent consistently (feature and sidecar), the optional episode context (every frame's equal
+to `schema.episode_context` of its episode, every episode fitting in it), the sidecar agreeing with the
+data, and that `LeRobotDataset` itself loads the folder.
+
+Letters: T = frames in an episode, L = context frames, C = context channels (26).
 """
 
 from __future__ import annotations
@@ -17,7 +20,9 @@ import numpy as np
 from dataset_tools import schema
 from dataset_tools.episode import phase_problems
 from dataset_tools.errors import Problem, where
-from dataset_tools.reader import load_frames, load_info, stack
+from dataset_tools.reader import load_context, load_frames, load_info, stack
+
+CONTEXT_CHANNEL_NAMES = (*schema.STATE_NAMES, *schema.ACTION_NAMES, "phase", "valid")  # (C,)
 
 
 @dataclass
@@ -76,11 +81,16 @@ def _feature_problems(info: dict[str, Any], meta: str) -> list[Problem]:
         if key not in feats:
             continue
         got, exp = feats[key], expected[key]
-        if got.get("dtype") != exp["dtype"] or tuple(got.get("shape", ())) != tuple(exp["shape"]):
+        shape, exp_shape = tuple(got.get("shape", ())), str(tuple(exp["shape"]))
+        if key == schema.CONTEXT:  # any L >= 1 frames: the shape says which
+            try:
+                exp_shape = str((schema.context_frames_of(shape) * schema.CONTEXT_CHANNELS,))
+            except ValueError:
+                exp_shape = f"(L * {schema.CONTEXT_CHANNELS},) with L >= 1 frames"
+        if got.get("dtype") != exp["dtype"] or str(shape) != exp_shape:
             out.append(
                 Problem(
-                    message=f"{got.get('dtype')} {tuple(got.get('shape', ()))}, expected "
-                    f"{exp['dtype']} {tuple(exp['shape'])}",
+                    message=f"{got.get('dtype')} {shape}, expected {exp['dtype']} {exp_shape}",
                     **where(meta, "-", "-", key),
                 )
             )
@@ -92,6 +102,47 @@ def _feature_problems(info: dict[str, Any], meta: str) -> list[Problem]:
             )
         )
     return out
+
+
+def _context_problems(
+    ctx: np.ndarray, arrays: dict[str, np.ndarray], L: int, file: str, episode: int, frames: np.ndarray
+) -> list[Problem]:
+    """ctx (T, L * C): the episode's stored contexts; `arrays` its checked (T, .) columns; `frames` (T,)
+    their frame indices. Every row must be `schema.episode_context` of the episode."""
+    T = len(ctx)
+    if T > L:
+        return [
+            Problem(
+                message=f"{T} frames, more than the {L} the episode context holds: expected at most {L} "
+                f"frames per episode; rewrite the dataset with `seq2seq-dataset add-context SRC --out DST "
+                f"--context-frames {T}` (or larger)",
+                **where(file, episode, "-", schema.CONTEXT),
+            )
+        ]
+    if any(k not in arrays for k in (schema.OBS_STATE, schema.ACTION, schema.PHASE)):
+        return []  # already reported: nothing to compare with
+    want = schema.episode_context(
+        arrays[schema.OBS_STATE].astype(np.float32),
+        arrays[schema.ACTION].astype(np.float32),
+        arrays[schema.PHASE].astype(np.float32),
+        L,
+    )  # (L * C,)
+    diff = ctx != want  # (T, L * C); NaN never equals
+    bad = np.flatnonzero(diff.any(axis=1))
+    if not bad.size:
+        return []
+    r = int(bad[0])
+    j = int(np.flatnonzero(diff[r])[0])
+    t, c = divmod(j, schema.CONTEXT_CHANNELS)
+    return [
+        Problem(
+            message=f"context row {t} '{CONTEXT_CHANNEL_NAMES[c]}' is {float(ctx[r, j]):.8g}, expected "
+            f"{float(want[j]):.8g}: every frame's context must be its episode's frames "
+            f"(schema.episode_context); {bad.size} of {T} frame(s) differ; rebuild the dataset with "
+            "`seq2seq-dataset add-context SRC --out DST`",
+            **where(file, episode, int(frames[r]), schema.CONTEXT),
+        )
+    ]
 
 
 def validate(root: str | Path, load_with_lerobot: bool = True) -> Report:
@@ -107,8 +158,11 @@ def validate(root: str | Path, load_with_lerobot: bool = True) -> Report:
     P += _feature_problems(info, meta)
     if P:
         return rep
+    context_frames = None
+    if schema.CONTEXT in info["features"]:
+        context_frames = schema.context_frames_of(info["features"][schema.CONTEXT]["shape"])
     try:
-        df = load_frames(root, with_file=True)
+        df = load_frames(root, with_file=True, exclude=(schema.CONTEXT,))
     except Exception as e:
         P.append(
             Problem(
@@ -118,6 +172,17 @@ def validate(root: str | Path, load_with_lerobot: bool = True) -> Report:
             )
         )
         return rep
+    context = None  # (N, L * C) in df's row order
+    if context_frames is not None:
+        try:
+            context = load_context(root, context_frames * schema.CONTEXT_CHANNELS)
+        except Exception as e:
+            P.append(
+                Problem(
+                    message=f"cannot read the episode context ({type(e).__name__}: {e})",
+                    **where(root / "data", "-", "-", schema.CONTEXT),
+                )
+            )
     fps = float(info["fps"])
     data_file = str(root / "data")
     side = {int(r["episode_index"]): r for r in schema.read_episode_sidecar(root)}
@@ -199,6 +264,8 @@ def validate(root: str | Path, load_with_lerobot: bool = True) -> Report:
                     **where(data_file, i, "-", "timestamp"),
                 )
             )
+        if context is not None and context_frames is not None:
+            P += _context_problems(context[g.index.to_numpy()], arrays, context_frames, data_file, i, fi)
         n_e = n_s = 0
         if schema.PHASE in arrays:
             p = arrays[schema.PHASE][:, 0]

@@ -10,7 +10,11 @@ numeric features is skipped (`_skip_noop_work`, `_deferred_meta_json`, all undon
   same arrow table is built directly with the features' arrow schema (anything else falls back);
 - the content hash `datasets` computes to fingerprint each temporary per-episode `Dataset` (never cached);
 - the per-frame `meta.get_task_index` pandas lookup (cached per dataset object; tasks only grow);
-- rewriting meta/info.json and meta/stats.json after every episode of a batch: written once at its end.
+- rewriting meta/info.json and meta/stats.json after every episode of a batch: written once at its end;
+- LeRobot's per-dimension histogram statistics of `observation.context` (~0.5 s per episode for its
+  L * C = 2600 dimensions): the column is constant within an episode, so its statistics are LeRobot's own
+  for one row (min = max = mean = quantiles = the context, std 0) with the episode's count
+  (`_constant_context_stats`; equal to the histogram's up to its 1e-10 bin padding and float32 rounding).
 
 Everything is built in a temporary folder beside the target and renamed into place when complete.
 
@@ -32,7 +36,7 @@ from typing import Any
 import numpy as np
 
 from dataset_tools import schema
-from dataset_tools.episode import Episode, as_episode, episode_problems
+from dataset_tools.episode import Episode, as_episode, context_problems, episode_problems
 from dataset_tools.errors import Problem, raise_if, where
 
 
@@ -130,6 +134,35 @@ def _arrow_table(mapping: dict[str, Any], features: Any) -> Any:
 
 
 @contextlib.contextmanager
+def _constant_context_stats() -> Iterator[None]:
+    """Per-episode statistics of `observation.context` in closed form (the module docstring says why)."""
+    import lerobot.datasets.compute_stats as compute_stats
+    import lerobot.datasets.dataset_writer as dataset_writer
+
+    original = dataset_writer.compute_episode_stats
+
+    def compute(
+        episode_data: dict[str, Any], features: dict, quantile_list: list[float] | None = None
+    ) -> dict:
+        ctx = episode_data.get(schema.CONTEXT)
+        if not isinstance(ctx, np.ndarray) or ctx.ndim != 2 or len(ctx) < 1 or not (ctx == ctx[:1]).all():
+            return original(episode_data, features, quantile_list)  # not one constant row: LeRobot's way
+        stats = original(
+            {k: v for k, v in episode_data.items() if k != schema.CONTEXT}, features, quantile_list
+        )
+        one = compute_stats.get_feature_stats(ctx[:1], axis=0, keepdims=False, quantile_list=quantile_list)
+        one["count"] = np.array([len(ctx)])
+        stats[schema.CONTEXT] = one
+        return {k: stats[k] for k in episode_data if k in stats}  # LeRobot's key order (metadata columns)
+
+    dataset_writer.compute_episode_stats = compute
+    try:
+        yield
+    finally:
+        dataset_writer.compute_episode_stats = original
+
+
+@contextlib.contextmanager
 def _deferred_meta_json(writer: EpisodeWriter) -> Iterator[None]:
     """LeRobot rewrites meta/info.json and meta/stats.json after every episode; write them once at the end.
 
@@ -150,8 +183,18 @@ def _deferred_meta_json(writer: EpisodeWriter) -> Iterator[None]:
                 saved[1](ds.meta.stats, ds.meta.root)
 
 
-def episode_buffer(ep: Episode, episode_index: int, fps: int, task: str, with_hidden: bool) -> dict[str, Any]:
-    """The dict `DatasetWriter.save_episode(episode_data=...)` takes, equal to what T `add_frame`s build."""
+def episode_buffer(
+    ep: Episode,
+    episode_index: int,
+    fps: int,
+    task: str,
+    with_hidden: bool,
+    context_frames: int | None = None,
+) -> dict[str, Any]:
+    """The dict `DatasetWriter.save_episode(episode_data=...)` takes, equal to what T `add_frame`s build.
+
+    `context_frames` L: also the `observation.context` column (the episode's `schema.episode_context`,
+    the same on all T frames); None: no context column."""
     T = len(ep)
     buf: dict[str, Any] = {
         "size": T,
@@ -169,7 +212,19 @@ def episode_buffer(ep: Episode, episode_index: int, fps: int, task: str, with_hi
         assert ep.hidden_state is not None
         h = np.asarray(ep.hidden_state, dtype=np.float32).reshape(1, schema.HIDDEN_DIM)  # (1, 3)
         buf[schema.HIDDEN_STATE] = np.repeat(h, T, axis=0)  # (T, 3)
+    if context_frames is not None:
+        ctx = schema.episode_context(
+            buf[schema.OBS_STATE], buf[schema.ACTION], buf[schema.PHASE], context_frames
+        )
+        buf[schema.CONTEXT] = np.broadcast_to(ctx, (T, ctx.shape[0]))  # (T, L * C), a read-only view
     return buf
+
+
+def dataset_context_frames(root: str | Path) -> int | None:
+    """L of the `observation.context` of the dataset at `root` (None: it has none)."""
+    info = json.loads((Path(root) / "meta" / "info.json").read_text())
+    ft = info["features"].get(schema.CONTEXT)
+    return None if ft is None else schema.context_frames_of(ft["shape"])
 
 
 def sidecar_row(ep: Episode, episode_index: int) -> dict[str, Any]:
@@ -215,6 +270,8 @@ class EpisodeWriter:
 
     LeRobot's parquet files are only readable after `finalize()`, so `checkpoint()` finalizes and the next
     `add` resumes (a new data file per segment). Use `write_episodes` for a one-shot atomic write.
+    `context_frames`: L of the `observation.context` column (None: none) of a new dataset; appending to an
+    existing one keeps that dataset's (`self.context_frames`).
     """
 
     def __init__(
@@ -227,6 +284,7 @@ class EpisodeWriter:
         robot_type: str = schema.ROBOT_TYPE,
         extra_features: dict[str, dict[str, Any]] | None = None,
         use_videos: bool = False,
+        context_frames: int | None = schema.CONTEXT_FRAMES,
     ) -> None:
         self.root = Path(root)
         self.fps = fps
@@ -234,7 +292,11 @@ class EpisodeWriter:
         self.repo_id = repo_id
         self.with_hidden = with_hidden_state
         self.robot_type = robot_type
-        self.features = {**schema.features(with_hidden_state), **(extra_features or {})}
+        if (self.root / "meta" / "info.json").is_file():
+            context_frames = dataset_context_frames(self.root)
+        self.context_frames = context_frames
+        raise_if(context_problems([], context_frames), f"cannot write {self.root}")
+        self.features = {**schema.features(with_hidden_state, context_frames), **(extra_features or {})}
         self.use_videos = use_videos
         self._ds: Any = None
         self.rows: list[dict[str, Any]] = []
@@ -272,7 +334,9 @@ class EpisodeWriter:
         """Save one episode; `frames` maps extra (e.g. image) feature keys to (T, ...) arrays."""
         e = as_episode(ep)
         idx = self.num_episodes
-        raise_if(episode_problems(e, idx), "invalid episode")
+        raise_if(
+            episode_problems(e, idx) + context_problems([e], self.context_frames, idx), "invalid episode"
+        )
         if self.with_hidden and e.hidden_state is None:
             raise_if(
                 [
@@ -283,17 +347,21 @@ class EpisodeWriter:
                 ]
             )
         ds = self._open()
-        buf = episode_buffer(e, ds.meta.total_episodes, self.fps, e.task or self.task, self.with_hidden)
+        buf = episode_buffer(
+            e, ds.meta.total_episodes, self.fps, e.task or self.task, self.with_hidden, self.context_frames
+        )
         buf = {k: buf[k] for k in ("size", "task", *ds.meta.features) if k in buf}  # add_frame's key order
         if frames:
+            ours = schema.features(self.with_hidden, self.context_frames)
             for t in range(len(e)):  # images go through LeRobot's per-frame image writer
-                frame = {k: v[t] for k, v in buf.items() if k in schema.features(self.with_hidden)}
+                frame = {k: v[t] for k, v in buf.items() if k in ours}
                 frame.update({k: v[t] for k, v in frames.items()})
                 frame["task"] = buf["task"][t]
                 ds.add_frame(frame)
-            ds.save_episode()
+            with _constant_context_stats():
+                ds.save_episode()
         else:
-            with _skip_noop_work(self.features):
+            with _skip_noop_work(self.features), _constant_context_stats():
                 ds.save_episode(episode_data=buf)
         self.rows.append(sidecar_row(e, idx))
         return idx
@@ -334,13 +402,16 @@ def write_episodes(
     robot_type: str = schema.ROBOT_TYPE,
     dataset_info: dict[str, Any] | None = None,
     progress: bool = False,
+    context_frames: int | None = schema.CONTEXT_FRAMES,
 ) -> Path:
     """Write `episodes` (Episode, dict or EpisodeRecord-like objects) as a complete LeRobot v3 dataset.
 
     Every episode is checked first (one `DatasetInputError` listing every problem, nothing written). The
     dataset is built in a temporary folder beside `root` and renamed to `root` when complete; an existing
     `root` raises `TargetExistsError` unless `overwrite`. `with_hidden_state=None`: store the
-    `observation.hidden_state` feature iff every episode has a label. Returns `root`.
+    `observation.hidden_state` feature iff every episode has a label. `context_frames` L: store the
+    `observation.context` feature with room for L frames (every episode must fit); None: no context.
+    Returns `root`.
     """
     root = Path(root)
     check_target(root.absolute(), overwrite)
@@ -351,6 +422,7 @@ def write_episodes(
     for i, e in enumerate(eps):
         problems += episode_problems(e, i)
     problems += hidden_state_problems(eps)
+    problems += context_problems(eps, context_frames)
     if with_hidden_state is None:
         with_hidden_state = bool(eps) and all(e.hidden_state is not None for e in eps)
     elif with_hidden_state:
@@ -372,6 +444,7 @@ def write_episodes(
             repo_id=repo_id,
             with_hidden_state=with_hidden_state,
             robot_type=robot_type,
+            context_frames=context_frames,
         )
         it: Iterable[Episode] = eps
         if progress:

@@ -68,7 +68,9 @@ class BCLSTMConfig(PreTrainedConfig):
 
     def validate_features(self) -> None:
         validate_state_action(self.input_features, self.output_features)
-        for key in (schema.PHASE, schema.HIDDEN_STATE):  # labels, not inputs: BC sees o_t only
+        # Labels, not inputs: BC sees o_t only. (LeRobot still windows an observation.context column if the
+        # dataset has one; `seq2seq-dataset record --no-context` writes datasets without it.)
+        for key in (schema.PHASE, schema.HIDDEN_STATE, schema.CONTEXT):
             self.input_features.pop(key, None)
 
     def validate_dataset_features(self, available: set[str]) -> None:

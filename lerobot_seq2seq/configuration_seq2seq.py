@@ -1,11 +1,16 @@
 """Configuration of the Seq2Seq policy (Yang et al., ICRA 2023, Section IV).
 
-The policy reads whole episodes: every training sample is one (exploration, skill) pair. LeRobot draws a
-window of frames around an anchor frame; with `window = range(-(L - 1), L)` and `L = max_exploration_steps
-+ max_skill_steps >= episode length`, every anchor's window covers its entire episode (frames outside the
-episode come back as padding, flagged by `*_is_pad`), so whichever frame LeRobot picks, the model sees the
-full exploration T_e and the full skill T_s of that episode. `anchor_frames` trades the even spread of
-anchors for a window of about half that size (LeRobot's reader cost grows with the window).
+The policy reads whole episodes: every training sample is one (exploration, skill) pair. Two data paths:
+
+- `episode_context=True` (default): every frame of a lerobot-seq2seq dataset carries its whole episode in
+  `observation.context` (dataset_tools.schema), so a sample is one frame and no delta window is read
+  (LeRobot's reader costs ~0.1 ms per frame, ~4 ms per key for an 85-frame window: docs/benchmarks.md).
+- `episode_context=False`: datasets without that column (`seq2seq-dataset add-context` adds it), read as
+  windows. LeRobot draws a window of frames around an anchor frame; with `window = range(-(L - 1), L)` and
+  `L = max_exploration_steps + max_skill_steps >= episode length`, every anchor's window covers its entire
+  episode (frames outside the episode come back as padding, flagged by `*_is_pad`), so whichever frame
+  LeRobot picks, the model sees the full exploration T_e and the full skill T_s of that episode.
+  `anchor_frames` trades the even spread of anchors for a window of about half that size.
 """
 
 from __future__ import annotations
@@ -112,12 +117,16 @@ class Seq2SeqConfig(PreTrainedConfig):
         exploration_bank_size: number of expert exploration trajectories carried in the checkpoint. 0 means
             "fill it from the training dataset when the policy is created"; it is then saved with the rest.
         bank_seed: seed of the generator that picks an exploration trajectory for each env on reset().
-        anchor_frames: 0 lets every frame anchor a training window (window 2L - 1 frames). K > 0 lets only
-            the first frames of each episode anchor one (LeRobot's sampler drops the last L - K frames of
-            every episode), which shrinks the window to K - 1 + L frames: LeRobot's reader costs about the
-            same per frame, so this speeds up the data path by up to 2x. Every episode then needs at least
-            L - K + 1 frames (checked when the policy is created); anchors are also no longer spread
-            evenly: an episode with n frames anchors n - (L - K) windows.
+        episode_context: train on single frames that carry their episode in `observation.context`
+            (default; the dataset must have that column) instead of whole-episode windows (False). Both
+            give the model the same (exploration, skill) pairs (tests/policy/test_seq2seq.py checks it).
+        anchor_frames: window path only (episode_context=False). 0 lets every frame anchor a training
+            window (window 2L - 1 frames). K > 0 lets only the first frames of each episode anchor one
+            (LeRobot's sampler drops the last L - K frames of every episode), which shrinks the window to
+            K - 1 + L frames: LeRobot's reader costs about the same per frame, so this speeds up the window
+            path by up to 2x. Every episode then needs at least L - K + 1 frames (checked when the policy
+            is created); anchors are also no longer spread evenly: an episode with n frames anchors
+            n - (L - K) windows.
     """
 
     backbone: str = "transformer"
@@ -142,6 +151,7 @@ class Seq2SeqConfig(PreTrainedConfig):
     max_action_step: list[float] = field(default_factory=lambda: [0.02, 0.02, 0.02, 0.05, 0.05, 0.05])
     exploration_bank_size: int = 0
     bank_seed: int = 0
+    episode_context: bool = True
     anchor_frames: int = 0
 
     # Observations are standardised by the processor. Actions are not: the model integrates them into
@@ -198,6 +208,13 @@ class Seq2SeqConfig(PreTrainedConfig):
             f"{schema.ACTION_DIM} positive floats",
         )
         _require(
+            self.anchor_frames == 0 or not self.episode_context,
+            "anchor_frames",
+            self.anchor_frames,
+            "0 with episode_context=true (anchor_frames shrinks windows, which that data path does not "
+            "read; set --policy.episode_context=false to train on windows)",
+        )
+        _require(
             self.exploration_bank_size >= 0,
             "exploration_bank_size",
             self.exploration_bank_size,
@@ -220,11 +237,14 @@ class Seq2SeqConfig(PreTrainedConfig):
         return self.episode_window - self.anchor_frames if self.anchor_frames else 0
 
     @property
-    def observation_delta_indices(self) -> list[int]:
+    def observation_delta_indices(self) -> list[int] | None:
+        """None with episode_context (one frame per sample), else the whole-episode window."""
+        if self.episode_context:
+            return None
         return list(range(-self.anchor_index, self.episode_window))
 
     @property
-    def action_delta_indices(self) -> list[int]:
+    def action_delta_indices(self) -> list[int] | None:
         return self.observation_delta_indices
 
     @property
@@ -247,12 +267,19 @@ class Seq2SeqConfig(PreTrainedConfig):
         validate_state_action(self.input_features, self.output_features)
         # The phase marker and the hidden-state label are not inputs: the phase is only used to split
         # the window, and e is a training target (Eq. 7) that the policy never sees at inference.
-        for key in (schema.PHASE, schema.HIDDEN_STATE):
+        for key in (schema.PHASE, schema.HIDDEN_STATE, schema.CONTEXT):
             self.input_features.pop(key, None)
 
     def validate_dataset_features(self, available: set[str]) -> None:
         """Check a training dataset's feature names (called when the policy is built from a dataset)."""
         check_dataset_features("seq2seq", available)
+        if self.episode_context and schema.CONTEXT not in available:
+            raise ValueError(
+                f"Seq2SeqConfig.episode_context=true trains on frames that carry their episode in "
+                f"'{schema.CONTEXT}', which this dataset lacks (it predates that column, or was written with "
+                "--no-context). Add it with `seq2seq-dataset add-context SRC --out DST`, or train on "
+                "whole-episode windows with --policy.episode_context=false (slower to load)."
+            )
         if self.oracle_weight > 0 and schema.HIDDEN_STATE not in available:
             raise ValueError(
                 f"Seq2SeqConfig.oracle_weight={self.oracle_weight} needs the label '{schema.HIDDEN_STATE}' "

@@ -1,4 +1,4 @@
-"""From LeRobot windows to (exploration, skill) pairs, and from dataset files to the exploration bank.
+"""From LeRobot samples to (exploration, skill) pairs, and from dataset files to the exploration bank.
 
 Letters: B batch, W window length (see configuration_seq2seq), T max exploration steps, M max skill
 steps, O observation size (18), A action size (6).
@@ -6,6 +6,9 @@ steps, O observation size (18), A action size (6).
 A training window holds one whole episode (see configuration_seq2seq) at an arbitrary offset, with
 `*_is_pad` marking frames outside the episode. `split_windows` re-aligns it: the exploration frames
 (phase 0) go left-aligned into (B, T, .) and the skill frames (phase 1) into (B, M, .), right-padded.
+With `episode_context` a sample is one frame whose `observation.context` holds its whole episode
+(dataset_tools.schema): `split_context` unpacks it into the same (B, L, .) layout and hands it to
+`split_windows`, so both data paths produce the same pairs.
 The via-points are the controller's target poses relative to the episode start, p = cumsum(a)
 (dataset_tools.schema), so the skill targets need the exploration actions too.
 """
@@ -91,6 +94,20 @@ def split_windows(
         skill_prev=_left_align(prev, skill, max_skill),
         skill_target=_left_align(target, skill, max_skill),
         skill_mask=_left_align(skill.unsqueeze(-1).float(), skill, max_skill)[..., 0] > 0.5,
+    )
+
+
+def split_context(context: Tensor, max_explore: int, max_skill: int) -> EpisodeBatch:
+    """Split single-frame samples' episode contexts (B, L * C), state part standardised, into pairs."""
+    B, L = context.shape[0], schema.context_frames_of(tuple(context.shape[1:]))
+    ctx = context.reshape(B, L, schema.CONTEXT_CHANNELS)  # (B, L, C)
+    return split_windows(
+        ctx[..., schema.CONTEXT_STATE],  # (B, L, O)
+        ctx[..., schema.CONTEXT_ACTION],  # (B, L, A)
+        ctx[..., schema.CONTEXT_PHASE],  # (B, L)
+        ctx[..., schema.CONTEXT_VALID] < 0.5,  # (B, L) padding rows
+        max_explore,
+        max_skill,
     )
 
 

@@ -27,7 +27,7 @@ from dataset_tools import schema
 
 from .backbones import TransformerDecoder, make_backbones
 from .configuration_seq2seq import Seq2SeqConfig, check_state_batch
-from .episodes import EpisodeBatch, read_training_episodes, split_windows
+from .episodes import EpisodeBatch, read_training_episodes, split_context, split_windows
 from .mdn import MixtureDensityHead, masked_nll, mixture, mode_of_most_likely
 from .planner import GreedyTransformerPlanner
 
@@ -174,10 +174,25 @@ class Seq2SeqPolicy(PreTrainedPolicy):
 
     def _episodes(self, batch: dict[str, Tensor]) -> EpisodeBatch:
         cfg = self.config
+        if cfg.episode_context:
+            if schema.CONTEXT not in batch:
+                raise KeyError(
+                    f"Seq2SeqPolicy (episode_context=true) needs '{schema.CONTEXT}' in the batch; got "
+                    f"{sorted(batch)}. Train on a dataset that has it (`seq2seq-dataset add-context`), or "
+                    "set episode_context=false to train on whole-episode windows."
+                )
+            context = batch[schema.CONTEXT]
+            if context.dim() != 2:
+                raise ValueError(
+                    f"{schema.CONTEXT} has shape {tuple(context.shape)}, expected (B, L * "
+                    f"{schema.CONTEXT_CHANNELS}): one frame per sample. Were delta timestamps applied? "
+                    "With episode_context the policy reads no window (observation_delta_indices is None)."
+                )
+            return split_context(context, cfg.max_exploration_steps, cfg.max_skill_steps)
         missing = [k for k in (schema.OBS_STATE, schema.ACTION, schema.PHASE) if k not in batch]
         if missing:
             raise KeyError(f"Seq2SeqPolicy needs the batch keys {missing}; got {sorted(batch)}.")
-        state, W = batch[schema.OBS_STATE], len(cfg.observation_delta_indices)
+        state, W = batch[schema.OBS_STATE], len(cfg.observation_delta_indices or ())
         if state.dim() != 3 or state.shape[1] != W:
             raise ValueError(
                 f"observation.state has shape {tuple(state.shape)}, expected (B, {W}, {schema.STATE_DIM}): "
@@ -195,15 +210,18 @@ class Seq2SeqPolicy(PreTrainedPolicy):
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, float]]:
         """Training loss on episode windows (the caller's batch is not modified).
 
-        Batch keys (W = len(observation_delta_indices), see configuration_seq2seq):
+        Batch keys with episode_context (default): observation.context (B, L * 26), its state part
+        standardised by the processor, and for the oracle term observation.hidden_state (B, 3) standardised.
+        On the window path (W = len(observation_delta_indices), see configuration_seq2seq):
         observation.state (B, W, 18) standardised, action (B, W, 6) physical, observation.phase (B, W, 1),
-        observation.state_is_pad (B, W) and, for the oracle term, observation.hidden_state (B, W, 3)
-        standardised.
+        observation.state_is_pad (B, W) and observation.hidden_state (B, W, 3).
         """
         ep = self._episodes(batch)
         hidden = None
         if schema.HIDDEN_STATE in batch and self.config.oracle_weight > 0:
-            hidden = batch[schema.HIDDEN_STATE][:, self.config.anchor_index]  # (B, 3) the anchor is real
+            hidden = batch[schema.HIDDEN_STATE]
+            if hidden.dim() == 3:  # a window: read the anchor frame, always a real one
+                hidden = hidden[:, self.config.anchor_index]  # (B, 3)
         parts = self.model.losses(ep, hidden)
         loss = parts["nll"] + self.config.length_weight * parts["length"]
         if "latent_mse" in parts:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from dataset_tools import schema
 from dataset_tools.convert.build import episode_from_source
 from dataset_tools.convert.mapping import Mapping, load_mapping, parse_mapping
 from dataset_tools.convert.sources import SourceError, expand_inputs, iter_sources
@@ -54,8 +55,10 @@ def convert(
     overwrite: bool = False,
     repo_id: str | None = None,
     progress: bool = False,
+    context_frames: int | None = schema.CONTEXT_FRAMES,
 ) -> Path:
-    """Convert and write atomically to `root`; nothing is written if any episode has a problem."""
+    """Convert and write atomically to `root`; nothing is written if any episode has a problem (an episode
+    longer than the L = `context_frames` episode context included; None: no context)."""
     m = mapping if isinstance(mapping, Mapping) else load_mapping(mapping)
     check_target(Path(root).absolute(), overwrite)
     eps = load_episodes(inputs, m)
@@ -68,4 +71,5 @@ def convert(
         overwrite=overwrite,
         progress=progress,
         dataset_info={"created_by": "convert", "mapping": m.path, "inputs": [str(i) for i in inputs]},
+        context_frames=context_frames,
     )

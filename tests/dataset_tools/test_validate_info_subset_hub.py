@@ -52,11 +52,16 @@ def test_validate_lists_every_problem(dataset, capsys):
     rc = main(["validate", str(dataset)])
     err = capsys.readouterr().err
     assert rc == 1
-    assert "5 problem(s):" in err
+    assert "6 problem(s):" in err
     assert f"{f}: episode 0, row 5, field 'observation.state': non-finite value inf" in err
     assert f"episode 1, row {len(ep1) - 1}, field 'observation.phase': skill before exploration" in err
     assert "episode 2, row 3, field 'timestamp'" in err and "expected strictly increasing" in err
     assert "episode 1, row -, field 'n_exploration': sidecar says 3, the data has 4" in err
+    # the context still holds episode 1 as written (episode 0's has no valid state to compare with)
+    assert (
+        f"episode 1, row 0, field 'observation.context': context row {len(ep1) - 1} 'phase' is 1, "
+        "expected 0" in err
+    )
 
 
 def test_validate_schema_and_hidden_consistency(dataset, capsys):
@@ -174,7 +179,9 @@ def test_hub_remote_calls_huggingface_hub(dataset, tmp_path):
     assert calls[-1][2]["endpoint"] == "http://localhost:1"
 
 
-@pytest.mark.parametrize("cmd", ["record", "convert", "validate", "info", "subset", "push", "pull"])
+@pytest.mark.parametrize(
+    "cmd", ["record", "convert", "validate", "info", "subset", "add-context", "push", "pull"]
+)
 def test_help_on_each_subcommand(cmd, capsys):
     with pytest.raises(SystemExit) as e:
         build_parser().parse_args([cmd, "--help"])

@@ -57,6 +57,7 @@ def test_fast_path_equals_add_frame_loop(tmp_path, episodes):
         robot_type=schema.ROBOT_TYPE,
     )
     for e in episodes:
+        ctx = schema.episode_context(e["states"], e["actions"], e["phases"])
         for t in range(len(e["states"])):
             slow.add_frame(
                 {
@@ -64,6 +65,7 @@ def test_fast_path_equals_add_frame_loop(tmp_path, episodes):
                     schema.ACTION: e["actions"][t],
                     schema.PHASE: e["phases"][t : t + 1],
                     schema.HIDDEN_STATE: e["hidden_state"],
+                    schema.CONTEXT: ctx,
                     "task": schema.DEFAULT_TASK,
                 }
             )
@@ -80,7 +82,16 @@ def test_fast_path_equals_add_frame_loop(tmp_path, episodes):
     for key in a.meta.stats:
         assert set(a.meta.stats[key]) == set(b.meta.stats[key])
         for stat in a.meta.stats[key]:
-            np.testing.assert_allclose(a.meta.stats[key][stat], b.meta.stats[key][stat], rtol=1e-6)
+            # the context's are in closed form (constant within an episode), LeRobot's from histograms
+            # with 1e-10 bin padding and float32 sums, so its std and padding-row quantiles differ by ~1e-6
+            atol = 1e-5 if key == schema.CONTEXT else 0.0
+            np.testing.assert_allclose(
+                a.meta.stats[key][stat],
+                b.meta.stats[key][stat],
+                rtol=1e-6,
+                atol=atol,
+                err_msg=f"{key} {stat}",
+            )
     info_a = json.loads((fast / "meta" / "info.json").read_text())
     info_b = json.loads((tmp_path / "slow" / "meta" / "info.json").read_text())
     assert info_a == info_b

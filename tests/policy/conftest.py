@@ -45,7 +45,10 @@ def build(cfg, root: Path):
 
 
 def windowed_dataset(cfg, root: Path) -> LeRobotDataset:
+    """The dataset as lerobot-train reads it for `cfg`: single frames with episode_context, else windows."""
     meta = LeRobotDatasetMetadata("local/synthetic", root=root)
+    if cfg.observation_delta_indices is None:
+        return LeRobotDataset("local/synthetic", root=root)
     keys = [k for k in meta.features if k.startswith("observation.")]
     delta = {k: [i / meta.fps for i in cfg.observation_delta_indices] for k in keys}
     delta[schema.ACTION] = [i / meta.fps for i in cfg.action_delta_indices]

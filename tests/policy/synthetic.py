@@ -48,13 +48,18 @@ def make_episodes(n: int, seed: int, T: int = 6, M: int = 10, hidden: bool = Tru
     return episodes
 
 
-def write_dataset(root: Path, episodes: list[dict], fps: int = 10) -> LeRobotDataset:
+def write_dataset(
+    root: Path, episodes: list[dict], fps: int = 10, context_frames: int | None = schema.CONTEXT_FRAMES
+) -> LeRobotDataset:
+    """The LeRobot way (add_frame per step), with the episode context unless context_frames is None."""
     with_hidden = "hidden_state" in episodes[0]
     ds = LeRobotDataset.create(
-        repo_id="local/synthetic", fps=fps, features=schema.features(with_hidden), root=root,
+        repo_id="local/synthetic", fps=fps, features=schema.features(with_hidden, context_frames), root=root,
         robot_type="panda", use_videos=False,
     )  # fmt: skip
     for ep in episodes:
+        if context_frames is not None:
+            context = schema.episode_context(ep["states"], ep["actions"], ep["phases"], context_frames)
         for t in range(len(ep["actions"])):
             frame = {
                 schema.OBS_STATE: ep["states"][t],
@@ -64,6 +69,8 @@ def write_dataset(root: Path, episodes: list[dict], fps: int = 10) -> LeRobotDat
             }
             if with_hidden:
                 frame[schema.HIDDEN_STATE] = ep["hidden_state"]
+            if context_frames is not None:
+                frame[schema.CONTEXT] = context
             ds.add_frame(frame)
         ds.save_episode()
     ds.finalize()

@@ -45,9 +45,13 @@ def test_exploration_bank_and_statistics_come_from_the_dataset(synthetic_root, s
     assert torch.all(policy.model.viapoint_scale > 0)
 
 
-def test_every_anchor_gives_the_same_pair(synthetic_root):
-    """Whichever frame LeRobot anchors the window on, the model sees the same (exploration, skill) pair."""
-    cfg = small_config()
+WINDOWS = {"episode_context": False}  # the window data path
+
+
+@pytest.mark.parametrize("episode_context", [True, False])
+def test_every_anchor_gives_the_same_pair(synthetic_root, episode_context):
+    """Whichever frame LeRobot draws (window anchor or context frame), the model sees the same pair."""
+    cfg = small_config(episode_context=episode_context)
     policy, pre, _ = build(cfg, synthetic_root)
     ds = windowed_dataset(cfg, synthetic_root)
     length = 16  # episode 0 has frames 0..15
@@ -60,8 +64,38 @@ def test_every_anchor_gives_the_same_pair(synthetic_root):
     assert int(ep_first.explore_mask.sum()) == 6 and int(ep_first.skill_mask.sum()) == 10
 
 
+def test_context_and_window_paths_give_the_same_pairs_and_loss(synthetic_root):
+    """The episode context carries exactly what a whole-episode window does, standardised alike."""
+    ctx_cfg, win_cfg = small_config(oracle_weight=1.0), small_config(oracle_weight=1.0, **WINDOWS)
+    assert ctx_cfg.observation_delta_indices is None and ctx_cfg.drop_n_last_frames == 0
+    ctx_policy, ctx_pre, _ = build(ctx_cfg, synthetic_root)
+    win_policy, win_pre, _ = build(win_cfg, synthetic_root)
+    win_policy.load_state_dict(ctx_policy.state_dict())
+    frames = [0, 5, 17, 40, 100]  # frames of different episodes, exploration and skill alike
+    ctx_batch = ctx_pre(batch_of(windowed_dataset(ctx_cfg, synthetic_root), frames))
+    win_batch = win_pre(batch_of(windowed_dataset(win_cfg, synthetic_root), frames))
+    assert schema.CONTEXT in ctx_batch and ctx_batch[schema.OBS_STATE].dim() == 2
+    a, b = ctx_policy._episodes(ctx_batch), win_policy._episodes(win_batch)
+    for name in ("explore_obs", "explore_act", "explore_mask", "skill_prev", "skill_target", "skill_mask"):
+        torch.testing.assert_close(getattr(a, name), getattr(b, name), atol=1e-6, rtol=0, msg=name)
+    ctx_policy.eval(), win_policy.eval()
+    loss_a, info_a = ctx_policy.forward(ctx_batch)
+    loss_b, info_b = win_policy.forward(win_batch)
+    torch.testing.assert_close(loss_a, loss_b, atol=1e-5, rtol=0)
+    assert info_a.keys() == info_b.keys() == {"nll", "length", "latent_mse"}
+
+
+def test_context_path_needs_the_context_column(tmp_path, synthetic_episodes):
+    root = tmp_path / "no_context"
+    write_dataset(root, synthetic_episodes[:4], context_frames=None)
+    meta = LeRobotDatasetMetadata("local/synthetic", root=root)
+    with pytest.raises(ValueError, match=re.escape("seq2seq-dataset add-context SRC --out DST")):
+        make_policy(small_config(), ds_meta=meta)
+    make_policy(small_config(**WINDOWS), ds_meta=meta)  # the window path reads it as it is
+
+
 def test_padded_values_change_nothing(synthetic_root):
-    cfg = small_config(oracle_weight=1.0)
+    cfg = small_config(oracle_weight=1.0, **WINDOWS)
     policy, pre, _ = build(cfg, synthetic_root)
     policy.eval()
     batch = pre(batch_of(windowed_dataset(cfg, synthetic_root), [3, 30]))
@@ -218,6 +252,7 @@ def test_save_load_round_trip_gives_identical_actions(tmp_path, synthetic_root, 
         ({"min_std": 0.0}, "Seq2SeqConfig.min_std=0.0 is invalid: expected a float > 0"),
         ({"oracle_weight": 1.0, "latent_dim": 8}, "Seq2SeqConfig.latent_dim=8 is invalid: expected 3"),
         ({"max_action_step": [0.1]}, "Seq2SeqConfig.max_action_step=[0.1] is invalid: expected 6 positive"),
+        ({"anchor_frames": 4}, "Seq2SeqConfig.anchor_frames=4 is invalid: expected 0 with episode_context"),
     ],
 )
 def test_config_validation_names_field_value_and_allowed(overrides, message):
@@ -230,7 +265,7 @@ def test_dataset_missing_features_names_the_missing_keys(tmp_path):
     root = tmp_path / "bad"
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
-    feats = schema.features(with_hidden_state=False)
+    feats = schema.features(with_hidden_state=False, context_frames=None)
     del feats[schema.PHASE]
     ds = LeRobotDataset.create(repo_id="local/bad", fps=10, features=feats, root=root, use_videos=False)
     for ep in episodes:
@@ -277,7 +312,8 @@ def _feature(shape, action=False):
 
 
 def test_anchor_frames_shrinks_the_window_and_keeps_the_pair(synthetic_root):
-    full_cfg, short_cfg = small_config(), small_config(anchor_frames=6)  # L = 20, episodes have 16 frames
+    full_cfg = small_config(**WINDOWS)
+    short_cfg = small_config(anchor_frames=6, **WINDOWS)  # L = 20, episodes have 16 frames
     assert len(full_cfg.observation_delta_indices) == 39 and len(short_cfg.observation_delta_indices) == 25
     assert short_cfg.drop_n_last_frames == 14  # lerobot-train's sampler then anchors frames 0 and 1 only
     policy, pre, _ = build(short_cfg, synthetic_root)
@@ -297,4 +333,4 @@ def test_anchor_frames_too_small_for_the_episodes_is_refused(synthetic_root):
     with pytest.raises(
         ValueError, match=re.escape("has 16 frames, but with anchor_frames set, every episode needs")
     ):
-        build(small_config(anchor_frames=2), synthetic_root)
+        build(small_config(anchor_frames=2, **WINDOWS), synthetic_root)
