@@ -1,10 +1,11 @@
-"""Build of the optional C extension `sim_envs._impedance` (all metadata lives in pyproject.toml).
+"""Build of the optional C extensions (all metadata lives in pyproject.toml).
 
-`pip install -e .` (or a wheel build) compiles sim_envs/_impedance.c with the system C compiler: the compiled
-substep loop of the impedance controller (see sim_envs/native_controller.py). It includes only Python.h, no
-MuJoCo header, and links nothing but Python. The extension is optional: without a compiler (or with a failing
-build) setuptools prints the error and the install still succeeds; sim_envs then runs the pure-Python
-controller and warns once how to build the fast path.
+`pip install -e .` (or a wheel build) compiles with the system C compiler:
+- sim_envs/_impedance.c, the substep loop of the impedance controller (see sim_envs/native_controller.py);
+  it includes only Python.h, no MuJoCo header, and links nothing but Python;
+- lerobot_seq2seq/_planner.c, the batch-1 greedy planner (see lerobot_seq2seq/planner.py).
+Both are optional: without a compiler (or with a failing build) setuptools prints the error and the install
+still succeeds; the package then runs the Python/PyTorch versions and warns once how to build the fast path.
 """
 
 from __future__ import annotations
@@ -38,7 +39,9 @@ setup(
             [SOURCE],
             define_macros=[("S2S_SOURCE_SHA256", f'"{SOURCE_SHA256}"')],
             optional=True,
-        )
+        ),
+        # The compiled batch-1 planner (lerobot_seq2seq/planner.py); optional like the controller.
+        Extension("lerobot_seq2seq._planner", ["lerobot_seq2seq/_planner.c"], optional=True),
     ],
     cmdclass={"build_ext": BuildExt},
 )

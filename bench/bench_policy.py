@@ -31,7 +31,7 @@ from lerobot.policies.factory import make_policy, make_pre_post_processors
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from lerobot_seq2seq import Seq2SeqConfig
+from lerobot_seq2seq import Seq2SeqConfig, planner
 from tests.policy.synthetic import make_episodes, write_dataset
 
 
@@ -112,7 +112,8 @@ def main() -> None:
     batch_act = {OBS_STATE: x, OBS_ENV_STATE: x}
     n_s2s = sum(p.numel() for p in s2s.parameters())
     n_act = sum(p.numel() for p in act_pol.parameters())
-    print("== planning latency (batch 1, CPU, median of 30)")
+    native = "compiled planner" if planner.native_planner() is not None else "PyTorch planner (C not built)"
+    print(f"== planning latency (batch 1, CPU, median of 30; seq2seq: {native})")
     print(f"   seq2seq: encode T=30 + decode M=50 ({n_s2s / 1e6:.2f} M params); ACT: predict_action_chunk 50 "
           f"({n_act / 1e6:.2f} M params)")  # fmt: skip
     threads = torch.get_num_threads()
@@ -134,9 +135,12 @@ def main() -> None:
             t_ref = timeit(stepwise, repeats=30)
             t_act = timeit(lambda: act_pol.predict_action_chunk(batch_act), repeats=30)
             t_one = timeit(lambda: s2s_1.plan_from_exploration(obs, act, lengths), repeats=30)
+            s2s.model._planner.native = False  # the same planner's PyTorch loop
+            t_torch = timeit(lambda: s2s.plan_from_exploration(obs, act, lengths), repeats=30)
+            s2s.model._planner.native = True
         print(f"torch threads {n_threads}: seq2seq {t_s2s * 1e3:7.2f} ms   ACT {t_act * 1e3:7.2f} ms   "
-              f"ACT / seq2seq {t_act / t_s2s:5.2f} x   (stepwise loop {t_ref * 1e3:6.2f} ms, "
-              f"1 decoder layer {t_one * 1e3:5.2f} ms)")  # fmt: skip
+              f"ACT / seq2seq {t_act / t_s2s:5.2f} x   (PyTorch planner loop {t_torch * 1e3:5.2f} ms, "
+              f"stepwise loop {t_ref * 1e3:6.2f} ms, 1 decoder layer {t_one * 1e3:5.2f} ms)")  # fmt: skip
     torch.set_num_threads(threads)
 
     # ---- (2) training throughput ----------------------------------------------------------------------

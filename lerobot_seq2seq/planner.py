@@ -15,13 +15,24 @@ via-point and no allocation in its loop:
 - keys and values are written by `addmm(..., out=cache[t])` straight into time-major caches, and every view
   the loop reads (cache prefixes per step, head slices) is made once per batch size;
 - only the head's mean and logit rows are computed: the mode needs no scales.
+
+At batch 1 on CPU in float32 (one env: the common case, and the planning-latency benchmark) the same loop
+runs in C by default (`lerobot_seq2seq/_planner.c`, compiled by `pip install -e .`, called once per plan
+through ctypes, ~4x faster than the PyTorch loop). It reads the same re-laid weights; results agree to
+float32 summation order. The PyTorch loop runs when the extension is not built (one warning),
+SEQ2SEQ_NATIVE_PLANNER=0 is set, or B > 1, another device or another dtype is used.
 """
 
 from __future__ import annotations
 
+import ctypes
+import functools
+import importlib
 import math
+import os
+import warnings
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, cast
+from typing import TYPE_CHECKING, Any, Final, cast
 
 import torch
 from torch import Tensor, nn
@@ -29,6 +40,38 @@ from torch import Tensor, nn
 if TYPE_CHECKING:
     from .backbones import Block, TransformerDecoder
     from .mdn import MixtureDensityHead
+
+ENV_NATIVE: Final = "SEQ2SEQ_NATIVE_PLANNER"  # "0" forces the PyTorch loop
+PLANNER_ABI: Final = 1  # S2S_PLANNER_ABI in _planner.c
+
+
+class NativePlannerWarning(UserWarning):
+    pass
+
+
+@functools.cache
+def native_planner() -> Any | None:
+    """The compiled `s2s_greedy_plan` (ctypes), or None: not built, or SEQ2SEQ_NATIVE_PLANNER=0."""
+    if os.environ.get(ENV_NATIVE, "1") == "0":
+        return None
+    try:
+        module = importlib.import_module("lerobot_seq2seq._planner")
+        lib = ctypes.CDLL(str(module.__file__))
+        if lib.s2s_planner_abi() != PLANNER_ABI:
+            raise ImportError(f"built for planner ABI {lib.s2s_planner_abi()}, expected {PLANNER_ABI}")
+    except (ImportError, OSError, AttributeError) as exc:
+        warnings.warn(
+            f"the compiled planner (lerobot_seq2seq/_planner.c) is not usable ({exc}); planning runs the "
+            "PyTorch loop, ~4x slower at batch 1. Build it with `pip install -e .` and a C compiler.",
+            NativePlannerWarning,
+            stacklevel=3,
+        )
+        return None
+    fn = lib.s2s_greedy_plan
+    P = ctypes.c_void_p
+    fn.argtypes = [ctypes.c_int] * 7 + [P] * 9
+    fn.restype = ctypes.c_int
+    return fn
 
 
 @dataclass
@@ -81,6 +124,7 @@ class GreedyTransformerPlanner:
         self._key: tuple[int, ...] | None = None
         self._layers: list[_Layer] = []
         self._buffers: _Buffers | None = None
+        self.native = True  # use the compiled loop when it applies (see the module docstring)
 
     def _params(self) -> list[nn.Parameter]:
         return [*self.decoder.parameters(), *self.head.parameters()]
@@ -122,6 +166,17 @@ class GreedyTransformerPlanner:
         self._eps_f = body.ln_f.eps
         self._w_pose = self.decoder.embed_pose.weight.t().contiguous()  # (D, H)
         self._buffers = None
+        # For the compiled loop: the six arrays of every layer and the LayerNorm epsilons, as addresses.
+        arrays = [(ly.w_qkv, ly.b_qkv, ly.w_proj, ly.w1, ly.b1, ly.w2) for ly in self._layers]
+        self._native_ok = all(
+            t.device.type == "cpu" and t.dtype == torch.float32 and t.is_contiguous()
+            for group in arrays
+            for t in group
+        )
+        flat = [t.data_ptr() for group in arrays for t in group]
+        self._native_ptrs = (ctypes.c_void_p * len(flat))(*flat)
+        eps = [v for ly in self._layers for v in (ly.eps1, ly.eps2)] + [self._eps_f]
+        self._native_eps = torch.tensor(eps, dtype=torch.float32)
 
     def _make_buffers(self, B: int, like: Tensor) -> _Buffers:
         body = self.decoder.body
@@ -164,6 +219,10 @@ class GreedyTransformerPlanner:
             self._relayout()
             self._key = key
         B = z_T.shape[0]
+        native = native_planner() if self.native else None
+        cpu32 = z_T.device.type == "cpu" and z_T.dtype == prev.dtype == torch.float32
+        if native is not None and B == 1 and self._native_ok and cpu32:
+            return self._plan_native(native, z_T, prev)
         buf = self._buffers
         if buf is None or buf.B != B or buf.c.device != z_T.device or buf.c.dtype != z_T.dtype:
             buf = self._buffers = self._make_buffers(B, z_T)
@@ -192,3 +251,23 @@ class GreedyTransformerPlanner:
             torch.gather(buf.means, 1, index.copy_(buf.logits.argmax(-1).view(B, 1, 1)), out=buf.plan_slot[t])
             prev = buf.plan[t]  # (B, D) mean of the most likely component
         return buf.plan.transpose(0, 1).clone()  # (B, M, D)
+
+    def _plan_native(self, native: Any, z_T: Tensor, prev: Tensor) -> Tensor:
+        """The compiled loop at batch 1: (1, Z), (1, D) -> (1, M, D)."""
+        dec, body = self.decoder, self.decoder.body
+        M, H = body.max_len, body.pos.weight.shape[1]
+        K, D, L = self.head.n_components, self.head.dim_out, len(self._layers)
+        Fw = self._layers[0].w1.shape[1]
+        c = ((dec.embed_latent(z_T) + dec.embed_pose.bias) + body.pos.weight[:M]).contiguous()  # (M, H)
+        prev0 = prev.reshape(D).contiguous()
+        work = torch.empty(L * M * 3 * H + 3 * H + 2 + Fw + K * D + K + M, dtype=torch.float32)
+        plan = torch.empty(M, D, dtype=torch.float32)
+        rc = native(
+            L, H, body.n_heads, Fw, K, D, M,
+            self._native_ptrs, self._native_eps.data_ptr(), self._w_head.data_ptr(),
+            self._b_head.data_ptr(), self._w_pose.data_ptr(), c.data_ptr(), prev0.data_ptr(),
+            work.data_ptr(), plan.data_ptr(),
+        )  # fmt: skip
+        if rc != 0:
+            raise RuntimeError(f"s2s_greedy_plan failed (code {rc}) for L={L} H={H} heads={body.n_heads}")
+        return plan.unsqueeze(0)  # (1, M, D)

@@ -5,17 +5,18 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 VENV=${VENV:-.venv}
 stamp="$VENV/.installed"
-# The install also compiles the optional C extension sim_envs._impedance (the fast impedance controller,
-# setup.py) in place. Reinstall when the build files or the C source changed, or when the stamp says the
-# extension was built but it is gone (git clean); a build that failed (no compiler) is not retried until
-# one of those files changes.
+# The install also compiles the optional C extensions sim_envs._impedance (the fast impedance controller)
+# and lerobot_seq2seq._planner (the batch-1 planner) in place (setup.py). Reinstall when the build files
+# or a C source changed, or when the stamp says the extensions were built but one is gone (git clean); a
+# build that failed (no compiler) is not retried until one of those files changes.
+native_modules='import sim_envs._impedance, lerobot_seq2seq._planner'
 up_to_date() {
   [ -f "$stamp" ] || return 1
-  for f in pyproject.toml setup.py sim_envs/_impedance.c; do
+  for f in pyproject.toml setup.py sim_envs/_impedance.c lerobot_seq2seq/_planner.c; do
     [ "$stamp" -nt "$f" ] || return 1
   done
   "$VENV/bin/python" -c 'import lerobot_policy_seq2seq' 2>/dev/null || return 1
-  if grep -qx 'native=1' "$stamp" && ! "$VENV/bin/python" -c 'import sim_envs._impedance' 2>/dev/null; then
+  if grep -qx 'native=1' "$stamp" && ! "$VENV/bin/python" -c "$native_modules" 2>/dev/null; then
     return 1
   fi
 }
@@ -30,11 +31,11 @@ fi
 echo ">> installing lerobot-seq2seq and its dependencies into $VENV (first time: a few minutes)"
 "$VENV/bin/python" -m pip install --quiet --upgrade pip
 "$VENV/bin/python" -m pip install --quiet -e ".[dev]"
-if "$VENV/bin/python" -c 'import sim_envs._impedance' 2>/dev/null; then
+if "$VENV/bin/python" -c "$native_modules" 2>/dev/null; then
   echo native=1 >"$stamp"
 else
-  echo ">> note: the compiled impedance controller (sim_envs/_impedance.c) was not built (no C compiler or" \
-    "Python headers?): the envs run the ~3x slower Python controller. Install gcc, then touch setup.py and" \
-    "rerun this script." >&2
+  echo ">> note: the compiled impedance controller and planner (sim_envs/_impedance.c," \
+    "lerobot_seq2seq/_planner.c) were not built (no C compiler or Python headers?): the envs and the" \
+    "planner run their slower Python/PyTorch versions. Install gcc, then touch setup.py and rerun." >&2
   echo native=0 >"$stamp"
 fi

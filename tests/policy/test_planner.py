@@ -1,11 +1,14 @@
-"""GreedyTransformerPlanner computes the reference planning loop's function, and notices weight changes."""
+"""GreedyTransformerPlanner (PyTorch and compiled loops) computes the reference loop's function, and notices
+weight changes."""
 
 from __future__ import annotations
+
+import os
 
 import pytest
 import torch
 
-from lerobot_seq2seq import Seq2SeqConfig
+from lerobot_seq2seq import Seq2SeqConfig, planner
 from lerobot_seq2seq.modeling_seq2seq import Seq2Seq
 
 TOL = 2e-5  # float32 rounding: the planner folds scales and biases into its matrices
@@ -111,3 +114,39 @@ def test_lstm_has_no_planner_and_still_plans():
     assert model._planner is None
     fast, ref = _both(model, 2)
     assert torch.equal(fast, ref)
+
+
+def _native_required() -> bool:
+    return os.environ.get("SEQ2SEQ_REQUIRE_NATIVE") == "1"
+
+
+def test_compiled_planner_is_built_where_required():
+    """CI sets SEQ2SEQ_REQUIRE_NATIVE=1: there the compiled loop must be usable, not silently skipped."""
+    planner.native_planner.cache_clear()
+    fn = planner.native_planner()
+    if fn is None and not _native_required():
+        pytest.skip("lerobot_seq2seq._planner is not built (pip install -e . with a C compiler)")
+    assert fn is not None, "the compiled planner is missing: pip install -e . with a C compiler"
+
+
+@pytest.mark.parametrize("overrides", [{}, {"n_decoder_layers": 3, "n_heads": 8, "dim_feedforward": 64}])
+def test_compiled_and_pytorch_loops_agree(overrides):
+    if planner.native_planner() is None:
+        pytest.skip("lerobot_seq2seq._planner is not built")
+    model = _model(**overrides)
+    model._planner.native = True
+    native, ref = _both(model, 1)
+    model._planner.native = False
+    torch_loop, _ = _both(model, 1)
+    torch.testing.assert_close(native, torch_loop, atol=TOL, rtol=0)
+    torch.testing.assert_close(native, ref, atol=TOL, rtol=0)
+
+
+def test_native_planner_can_be_switched_off(monkeypatch):
+    monkeypatch.setenv("SEQ2SEQ_NATIVE_PLANNER", "0")
+    planner.native_planner.cache_clear()
+    try:
+        assert planner.native_planner() is None
+    finally:
+        monkeypatch.delenv("SEQ2SEQ_NATIVE_PLANNER")
+        planner.native_planner.cache_clear()
