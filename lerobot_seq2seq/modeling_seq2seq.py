@@ -99,8 +99,8 @@ class Seq2Seq(nn.Module):
 
         Returns all M_max via-points (B, M, A), relative to the episode start, and the planned lengths
         (B,), the most likely skill length given z_T. Mode planning with the Transformer in eval mode runs
-        `GreedyTransformerPlanner` (same function, a quarter of the time at batch 1); everything else runs
-        the step-by-step reference loop `plan_stepwise`.
+        `GreedyTransformerPlanner` (same function; at batch 1 its compiled loop takes ~1/7 of the time);
+        everything else runs the step-by-step reference loop `plan_stepwise`.
         """
         lengths = self.length_head(z_T).argmax(dim=-1) + 1  # (B,)
         if sampling == "mode" and self._planner is not None and not self.training:

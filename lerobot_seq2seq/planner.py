@@ -5,8 +5,8 @@ components, D via-point size (6), L decoder layers.
 
 At batch 1, `Seq2Seq.plan_stepwise` (decoder.step + head.params per via-point) is bound by PyTorch's
 per-op overhead, not by arithmetic: about 70 small ops per via-point, a few microseconds each. This planner
-computes the same function (tests/policy/test_planner.py holds it to the reference) with 6 + 13 L ops per
-via-point and no allocation in its loop:
+computes the same function (tests/policy/test_planner.py holds it to the reference) with 7 + 11 L ops per
+via-point (29 at the default L = 2), its caches and views allocated once per batch size:
 - weights are re-laid once and cached until a parameter changes (`Tensor._version`, `data_ptr`): every
   LayerNorm's gain and bias folded into the matrix that follows it; the attention scale folded into q;
   GELU's 1/sqrt(2) folded into both MLP matrices, so that gelu(x) W2 = (u + u erf(u)) W2' with
@@ -210,6 +210,13 @@ class GreedyTransformerPlanner:
             plan=plan, plan_slot=[plan[t].unsqueeze(1) for t in range(M)],
         )  # fmt: skip
 
+    def _token_constants(self, z_T: Tensor, out: Tensor | None = None) -> Tensor:
+        """What every step's pose token adds to the pose embedding (Eq. 5 conditions each step on z_T):
+        z_T's embedding + the pose-embedding bias + the step's position, (M, B, H)."""
+        dec, body = self.decoder, self.decoder.body
+        z = (dec.embed_latent(z_T) + dec.embed_pose.bias).unsqueeze(0)  # (1, B, H)
+        return torch.add(z, body.pos.weight[: body.max_len, None], out=out)  # (M, B, H)
+
     @torch.inference_mode()
     def __call__(self, z_T: Tensor, prev: Tensor) -> Tensor:
         """z_T (B, Z), the standardised start via-point (B, D) -> standardised via-points (B, M, D)."""
@@ -226,12 +233,9 @@ class GreedyTransformerPlanner:
         buf = self._buffers
         if buf is None or buf.B != B or buf.c.device != z_T.device or buf.c.dtype != z_T.dtype:
             buf = self._buffers = self._make_buffers(B, z_T)
-        dec, body = self.decoder, self.decoder.body
+        body = self.decoder.body
         M, H = body.max_len, body.pos.weight.shape[1]
-        # Token constants for every step (the decoder adds z's embedding to each pose token, Eq. 5).
-        torch.add(
-            (dec.embed_latent(z_T) + dec.embed_pose.bias).unsqueeze(0), body.pos.weight[:M, None], out=buf.c
-        )  # (M, B, H)
+        self._token_constants(z_T, out=buf.c)  # (M, B, H)
         norm = torch.native_layer_norm  # no affine: gains and biases are folded into the next matrix
         D = self.head.dim_out
         mm = torch.bmm if B == 1 else torch.matmul  # strided caches go straight to batched GEMM
@@ -254,11 +258,11 @@ class GreedyTransformerPlanner:
 
     def _plan_native(self, native: Any, z_T: Tensor, prev: Tensor) -> Tensor:
         """The compiled loop at batch 1: (1, Z), (1, D) -> (1, M, D)."""
-        dec, body = self.decoder, self.decoder.body
+        body = self.decoder.body
         M, H = body.max_len, body.pos.weight.shape[1]
         K, D, L = self.head.n_components, self.head.dim_out, len(self._layers)
         Fw = self._layers[0].w1.shape[1]
-        c = ((dec.embed_latent(z_T) + dec.embed_pose.bias) + body.pos.weight[:M]).contiguous()  # (M, H)
+        c = self._token_constants(z_T)[:, 0].contiguous()  # (M, H)
         prev0 = prev.reshape(D).contiguous()
         work = torch.empty(L * M * 3 * H + 3 * H + 2 + Fw + K * D + K + M, dtype=torch.float32)
         plan = torch.empty(M, D, dtype=torch.float32)
