@@ -2,6 +2,7 @@
 
     seq2seq-rl train --method sac_mdp --task door_open --total-steps 100000 \
         --output-dir outputs/rl/door_sac_mdp
+    seq2seq-rl resume --output-dir outputs/rl/door_sac_mdp --total-steps 500000   # after a stop, or longer
     seq2seq-rl evaluate --checkpoint outputs/rl/door_sac_mdp/checkpoint --episodes 200 --seed 10000
     seq2seq-rl record --checkpoint outputs/rl/door_sac_mdp/checkpoint --episodes 50 --root data/door_open_sac
     seq2seq-rl plot --curve SAC-MDP=outputs/rl/door_sac_mdp/curve.csv --png docs/rl_curves/door_open.png
@@ -61,6 +62,11 @@ def build_parser() -> argparse.ArgumentParser:
         "train", help="train one baseline; curve, checkpoint and final evaluation in --output-dir"
     )
     _add_config_args(t)
+    c = sub.add_parser(
+        "resume", help="go on with an interrupted (or finished) train run from its last evaluation"
+    )
+    c.add_argument("--output-dir", required=True, help="the run folder (its run.json gives the config)")
+    c.add_argument("--total-steps", type=int, default=None, help="raise the run's total_steps to extend it")
     e = sub.add_parser("evaluate", help="seq2seq-eval of an RL checkpoint")
     e.add_argument("--checkpoint", required=True)
     e.add_argument("--episodes", type=int, default=200)
@@ -118,6 +124,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             from lerobot_seq2seq.baselines.train import train
 
             print(json.dumps(train(_config(args)), indent=2))
+        elif args.command == "resume":
+            from lerobot_seq2seq.baselines.train import resume_config, train
+
+            cfg = resume_config(args.output_dir, args.total_steps)
+            print(json.dumps(train(cfg, resume=True), indent=2))
         elif args.command == "evaluate":
             from lerobot_seq2seq.baselines.policy import load_agent
             from lerobot_seq2seq.scripts.eval import EvalConfig, evaluate
@@ -150,7 +161,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     raise ValueError(f"--curve {item!r}, expected LABEL=path/to/curve.csv")
                 pairs.append((label, path))
             print(f"wrote {plot_curves(pairs, args.png, args.title)}")
-    except (ValueError, FileExistsError, RuntimeError) as exc:
+    except (ValueError, FileExistsError, FileNotFoundError, RuntimeError) as exc:
         print(f"seq2seq-rl: error: {exc}", file=sys.stderr)
         return EXIT_INVALID
     return EXIT_OK

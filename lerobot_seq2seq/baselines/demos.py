@@ -10,7 +10,13 @@ from typing import Any
 
 import numpy as np
 
-from lerobot_seq2seq.baselines.features import ACTION_DIM, agent_features, feature_dim, from_env_action
+from lerobot_seq2seq.baselines.features import (
+    ACTION_DIM,
+    ACTION_SCALE,
+    feature_dim,
+    from_env_action,
+    standardise,
+)
 from lerobot_seq2seq.baselines.replay import EpisodeReplay
 
 
@@ -19,31 +25,17 @@ class DemoError(RuntimeError):
 
 
 def expert_episode(env: Any, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool, bool]:
-    """One expert episode on `env` (a task env, any reward type): features (n + 1, D), agent actions
-    (n, 6), rewards (n,), terminated, success."""
-    from sim_envs.tasks import task_of_env
+    """One expert episode on `env` (a task env, any reward type; sim_envs' run_expert_episode, the
+    recorder's loop): features (n + 1, D), agent actions (n, 6), rewards (n,), terminated, success."""
+    from sim_envs.experts.episode import run_expert_episode
 
-    spec = task_of_env(env)
-    rng = np.random.default_rng([int(seed), 7])  # as run_expert_episode and the evaluation harness
-    obs, info = env.reset(seed=int(seed))
-    feats = [agent_features(obs, info, False, spec.hidden_low, spec.hidden_high)]
-    actions: list[np.ndarray] = []
-    rewards: list[float] = []
-    terminated = truncated = False
-    for expert in (spec.make_exploration(), spec.make_skill()):
-        expert.reset(np.asarray(obs, np.float32), info, rng)
-        while not expert.done and not (terminated or truncated):
-            obs, r, terminated, truncated, info = env.step(expert.act(np.asarray(obs, np.float32), info))
-            feats.append(agent_features(obs, info, False, spec.hidden_low, spec.hidden_high))
-            actions.append(from_env_action(info["applied_action"]))
-            rewards.append(float(r))
-    return (
-        np.stack(feats),
-        np.stack(actions).reshape(-1, ACTION_DIM),
-        np.asarray(rewards, dtype=np.float32),
-        bool(terminated),
-        bool(info["is_success"]),
-    )
+    rec = run_expert_episode(env, seed)
+    # the agent's features of obs_0..obs_n (features.agent_features with oracle=False): the standardised
+    # observation and the previous applied action (zeros at reset)
+    states = np.concatenate([rec.states, rec.final_state[None]])  # (n + 1, 18)
+    previous = np.concatenate([np.zeros((1, ACTION_DIM), np.float32), rec.actions])  # (n + 1, 6)
+    feats = np.concatenate([standardise(states), previous / ACTION_SCALE], axis=1).astype(np.float32)
+    return feats, from_env_action(rec.actions), rec.rewards, rec.terminated, rec.success
 
 
 def expert_demos(task: str, n: int, seed: int = 0, reward_type: str = "dense") -> EpisodeReplay:

@@ -44,20 +44,18 @@ class AgentObservation(gym.Wrapper):
         obs, info = self.env.reset(seed=seed, options=options)
         self.exploration_steps = 0
         if self.explored_start:
+            from sim_envs.experts.episode import play_expert
+
             base = int(seed) if seed is not None else int(self.env.unwrapped.np_random.integers(2**31))
-            expert = self.spec_task.make_exploration()
-            state = np.asarray(obs["agent_pos"] if isinstance(obs, dict) else obs, dtype=np.float32)
-            expert.reset(state, info, np.random.default_rng([base, 7]))
-            while not expert.done:
-                obs, _, terminated, truncated, info = self.env.step(expert.act(state, info))
-                state = np.asarray(obs["agent_pos"] if isinstance(obs, dict) else obs, dtype=np.float32)
-                self.exploration_steps += 1
-                if terminated or truncated:
-                    raise ExplorationError(
-                        f"the scripted exploration ended the episode after {self.exploration_steps} steps "
-                        f"(success {info['is_success']}, unstable {info['sim_unstable']}): expected it to "
-                        "leave steps for the agent; raise max_episode_steps or use start 'home'"
-                    )
+            rng = np.random.default_rng([base, 7])
+            played = play_expert(self.env, self.spec_task.make_exploration(), obs, info, rng, 10**9)
+            obs, info, self.exploration_steps = played.obs, played.info, played.steps
+            if played.terminated or played.truncated:
+                raise ExplorationError(
+                    f"the scripted exploration ended the episode after {self.exploration_steps} steps "
+                    f"(success {info['is_success']}, unstable {info['sim_unstable']}): expected it to "
+                    "leave steps for the agent; raise max_episode_steps or use start 'home'"
+                )
         return self._features(obs, info), info
 
     def step(self, action: np.ndarray) -> Any:

@@ -22,9 +22,11 @@ Letters: B episodes, L steps, D agent input, H memory, A = 6 action, N envs coll
 from __future__ import annotations
 
 import copy
+import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import Any, Final
 
 import numpy as np
 import torch
@@ -34,6 +36,10 @@ from lerobot_seq2seq.baselines.config import RLConfig
 from lerobot_seq2seq.baselines.features import ACTION_DIM
 from lerobot_seq2seq.baselines.networks import RecurrentActor, RecurrentCritic
 from lerobot_seq2seq.baselines.replay import EpisodeBatch, EpisodeReplay, concat
+
+AGENT_STATE: Final = "agent_state.pt"
+REPLAY_STATE: Final = "replay.npz"
+COUNTERS: Final = "counters.json"
 
 
 def soft_update(target: nn.Module, source: nn.Module, tau: float) -> None:
@@ -83,6 +89,8 @@ class RecurrentAgent:
         self.updates = 0
         self.episodes = 0
         self._credit = 0.0
+        # the seed of each env's next reset (its first after the start or a resume; then its own stream)
+        self._seeds: list[int | None] = [cfg.seed * 1000 + i for i in range(len(envs))]
         self._running: list[_Running] = []
         self._memory: torch.Tensor | None = None  # (1, N, H) the actor's memory in each env
         self._obs: np.ndarray | None = None  # (N, D)
@@ -90,7 +98,7 @@ class RecurrentAgent:
 
     # ---- acting ---------------------------------------------------------------------------------------
     def _reset_env(self, i: int) -> np.ndarray:
-        seed = None if self.episodes >= len(self.envs) else self.cfg.seed * 1000 + i  # then the env's stream
+        seed, self._seeds[i] = self._seeds[i], None
         obs, _ = self.envs[i].reset(seed=seed)
         self._running[i] = _Running(obs=[np.asarray(obs, dtype=np.float32)])
         return np.asarray(obs, dtype=np.float32)
@@ -233,6 +241,54 @@ class RecurrentAgent:
             soft_update(self.critic_target, self.critic, cfg.tau)
         self.last_losses = losses
         return losses
+
+    # ---- checkpoint and resume -------------------------------------------------------------------------
+    _MODULES = ("actor", "critic", "critic_target", "actor_target")
+    _OPTIMS = ("actor_opt", "critic_opt", "alpha_opt")
+
+    def save_state(self, folder: Path) -> None:
+        """Everything training needs to go on (resume.py): networks, optimisers, alpha, counters, the
+        generators and the replay. The episodes in flight are not kept (a resumed run starts new ones)."""
+        tensors = {f"{n}.{k}": v for n in self._MODULES for k, v in getattr(self, n).state_dict().items()}
+        torch.save(
+            {
+                "modules": tensors,
+                "optims": {n: getattr(self, n).state_dict() for n in self._OPTIMS},
+                "log_alpha": self.log_alpha.detach().clone(),
+                "torch_rng": torch.get_rng_state(),
+            },
+            folder / AGENT_STATE,
+        )
+        np.savez(folder / REPLAY_STATE, allow_pickle=False, **self.replay.state())
+        counters = {"steps": self.steps, "updates": self.updates, "episodes": self.episodes}
+        state = {**counters, "credit": self._credit, "rng": self.rng.bit_generator.state}
+        (folder / COUNTERS).write_text(json.dumps(state))
+
+    def load_state(self, folder: Path, env_seed: int) -> None:
+        """Restore `save_state`'s folder; the envs start new episodes from seeds env_seed + i."""
+        blob = torch.load(folder / AGENT_STATE, weights_only=True)
+        for n in self._MODULES:
+            prefix = f"{n}."
+            getattr(self, n).load_state_dict(
+                {k[len(prefix) :]: v for k, v in blob["modules"].items() if k.startswith(prefix)}
+            )
+        for n in self._OPTIMS:
+            getattr(self, n).load_state_dict(blob["optims"][n])
+        with torch.no_grad():
+            self.log_alpha.copy_(blob["log_alpha"])
+        torch.set_rng_state(blob["torch_rng"])
+        with np.load(folder / REPLAY_STATE) as z:
+            self.replay.load_state({k: z[k] for k in z.files})
+        c = json.loads((folder / COUNTERS).read_text())
+        self.steps, self.updates, self.episodes, self._credit = (
+            c["steps"],
+            c["updates"],
+            c["episodes"],
+            c["credit"],
+        )
+        self.rng.bit_generator.state = c["rng"]
+        self._seeds = [env_seed + i for i in range(len(self.envs))]
+        self._obs = self._memory = None  # learn() starts new episodes
 
     # ---- checkpoint -----------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, torch.Tensor]:

@@ -64,6 +64,27 @@ class EpisodeReplay:
         self.size = min(self.size + 1, self.capacity)
         self.steps_added += n
 
+    def state(self) -> dict[str, np.ndarray]:
+        """The held episodes only (rows 0..size-1: the replay fills them in order before it wraps) and the
+        counters, for np.savez; `load_state` restores them into a replay of the same shape."""
+        n = self.size
+        counters = np.array([self.size, self._next, self.steps_added], dtype=np.int64)
+        held = {key: getattr(self, key)[:n] for key in ("obs", "actions", "rewards", "terminals", "lengths")}
+        return {**held, "counters": counters}
+
+    def load_state(self, state: dict[str, np.ndarray]) -> None:
+        size, nxt, added = (int(v) for v in state["counters"])
+        shape = (self.obs.shape[1], self.obs.shape[2], self.actions.shape[2])
+        got = (state["obs"].shape[1], state["obs"].shape[2], state["actions"].shape[2])
+        if size > self.capacity or got != shape:
+            raise ValueError(
+                f"replay state of {size} episodes (T + 1, D, A) = {got}: expected at most {self.capacity} "
+                f"episodes of {shape}; was it saved by a run with another buffer_size or task?"
+            )
+        for key in ("obs", "actions", "rewards", "terminals", "lengths"):
+            getattr(self, key)[:size] = state[key]
+        self.size, self._next, self.steps_added = size, nxt, added
+
     def sample(self, rng: np.random.Generator, n: int, demo: bool = False) -> EpisodeBatch:
         """n episodes drawn uniformly (with replacement), cut to the longest of them."""
         if self.size == 0:

@@ -13,6 +13,8 @@ from lerobot_seq2seq.baselines.config import RLConfig
 from lerobot_seq2seq.baselines.envs import make_train_env
 
 SB3_FILE = "sb3_sac.zip"
+SB3_STATE = "sb3_sac_full.zip"
+SB3_REPLAY = "sb3_replay_buffer.pkl"
 
 
 def train_frequency(updates_per_step: float, n_envs: int) -> tuple[int, int]:
@@ -66,6 +68,25 @@ class SB3SacAgent:
         self.model.learn(
             total_timesteps=steps, reset_num_timesteps=False, progress_bar=False, callback=callback
         )
+
+    def save_state(self, folder: Path) -> None:
+        """Everything training needs to go on (resume.py): SB3's whole model (its optimisers included) and
+        its replay buffer. The episodes in flight are not kept (a resumed run starts new ones)."""
+        import torch
+
+        self.model.save(folder / SB3_STATE)
+        self.model.save_replay_buffer(folder / SB3_REPLAY)
+        torch.save({"torch_rng": torch.get_rng_state()}, folder / "torch_rng.pt")
+
+    def load_state(self, folder: Path, env_seed: int) -> None:
+        """Restore `save_state`'s folder; the envs start new episodes from seeds env_seed + i."""
+        import torch
+        from stable_baselines3 import SAC
+
+        self.model = SAC.load(folder / SB3_STATE, env=self.vec, device="cpu")
+        self.model.load_replay_buffer(folder / SB3_REPLAY)
+        torch.set_rng_state(torch.load(folder / "torch_rng.pt", weights_only=True)["torch_rng"])
+        self.vec.seed(env_seed)  # applied at the reset SB3 does when learn() finds no last observation
 
     def save(self, folder: Path) -> None:
         self.model.save(folder / SB3_FILE, exclude=["replay_buffer"])

@@ -4,7 +4,8 @@ checkpoint, and end with the Table I evaluation (`final_episodes` on other held-
 
 Run folder (`RLConfig.output_dir`): run.json (the config), curve.csv (curves.CurvePoint rows), log.jsonl
 (one line per evaluation: steps, wall time, updates, last losses, success), checkpoint/ (the last one,
-policy.py's format), final_eval/ (eval_info.json, eval_table.md).
+policy.py's format), resume/ (the state to go on from, written after each evaluation: resume.py),
+final_eval/ (eval_info.json, eval_table.md).
 
 Seeds: training env i starts from seed `seed * 1000 + i` and then follows its own generator; demonstrations
 use seeds demo_seed.. (< 1,000,000); evaluations EVAL_SEED_BASE + eval_seed + j, the final one
@@ -25,6 +26,7 @@ import torch
 from lerobot_seq2seq.baselines.config import RLConfig
 from lerobot_seq2seq.baselines.curves import CurvePoint, append_point
 from lerobot_seq2seq.baselines.policy import RLPolicy, load_agent, save_checkpoint
+from lerobot_seq2seq.baselines.resume import RESUME_DIR, check_resumable, load_resume, save_resume
 
 logger = logging.getLogger(__name__)
 
@@ -63,26 +65,40 @@ def evaluate_checkpoint(
     return evaluate(ecfg, policy=RLPolicy(load_agent(folder), cfg.task))
 
 
-def train(cfg: RLConfig) -> dict[str, Any]:
-    """Run `cfg` to its end; returns the final summary (also in the run folder)."""
+def train(cfg: RLConfig, resume: bool = False) -> dict[str, Any]:
+    """Run `cfg` to its end; returns the final summary (also in the run folder). `resume`: go on from the
+    resume state the run folder holds (the last evaluation's; `cfg` must be the run's own, total_steps may
+    grow): curve and log rows past it are dropped and relearned, episodes in flight at the interruption
+    are not kept, the envs start new ones from seeds drawn from (seed, steps)."""
     torch.set_num_threads(cfg.threads)
     run = Path(cfg.output_dir)
-    if (run / "curve.csv").exists():
+    if resume:
+        check_resumable(run, cfg)
+    elif (run / "curve.csv").exists() or (run / RESUME_DIR).exists():
         raise FileExistsError(
-            f"{run} already holds a run (curve.csv): choose another --output-dir or remove it"
+            f"{run} already holds a run (curve.csv): resume it (seq2seq-rl resume --output-dir {run}), "
+            "choose another --output-dir or remove it"
         )
     run.mkdir(parents=True, exist_ok=True)
     (run / "run.json").write_text(json.dumps(asdict(cfg), indent=2))
     ckpt = run / "checkpoint"
     t0 = time.perf_counter()
     agent = build_agent(cfg)
+    done = {"wall_s": 0.0, "eval_wall_s": 0.0}  # what the run spent before a resume
+    if resume:
+        done = load_resume(run, agent, cfg)
+        logger.info("%s: resumed at %d interaction steps", cfg.method, agent.steps)
     build_s = time.perf_counter() - t0
     t_train = time.perf_counter()
     eval_s = 0.0
+
+    def train_wall() -> float:
+        return done["wall_s"] + time.perf_counter() - t_train - eval_s
+
     while agent.steps < cfg.total_steps:
         chunk = min(cfg.eval_every - agent.steps % cfg.eval_every, cfg.total_steps - agent.steps)
         agent.learn(chunk)
-        wall = time.perf_counter() - t_train - eval_s
+        wall = train_wall()
         extra = {"wall_s": wall, "updates": _updates(agent)}
         save_checkpoint(ckpt, cfg, agent, agent.steps, extra)
         te = time.perf_counter()
@@ -96,8 +112,9 @@ def train(cfg: RLConfig) -> dict[str, Any]:
         line = {"interaction_steps": agent.steps, **extra, "success": s["summary"], "losses": _losses(agent)}
         with (run / "log.jsonl").open("a") as f:
             f.write(json.dumps(line) + "\n")
+        save_resume(run, agent, {"wall_s": wall, "eval_wall_s": done["eval_wall_s"] + eval_s})
         logger.info("%s %d steps (%.0f s): %s", cfg.method, agent.steps, wall, s["summary"])
-    train_s = time.perf_counter() - t_train - eval_s
+    train_s = train_wall()
     out = evaluate_checkpoint(ckpt, cfg, cfg.final_episodes, cfg.final_eval_seed, run / "final_eval")
     summary = {
         "method": cfg.method,
@@ -106,14 +123,26 @@ def train(cfg: RLConfig) -> dict[str, Any]:
         "interaction_steps": agent.steps,
         "updates": _updates(agent),
         "train_wall_s": train_s,
-        "eval_wall_s": eval_s,
+        "eval_wall_s": done["eval_wall_s"] + eval_s,
         "setup_wall_s": build_s,
+        "resumed": resume,
         "final": out["summary"]["summary"],
         "final_success_rate": out["summary"]["success_rate"],
         "final_ci95": [out["summary"]["ci95_low"], out["summary"]["ci95_high"]],
     }
     (run / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def resume_config(run: str | Path, total_steps: int | None = None) -> RLConfig:
+    """The RLConfig a run folder was started with (run.json), with `total_steps` raised if given."""
+    path = Path(run) / "run.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} not found: expected the folder of a seq2seq-rl train run")
+    values = json.loads(path.read_text())
+    if total_steps is not None:
+        values["total_steps"] = total_steps
+    return RLConfig(**values)
 
 
 def _updates(agent: Any) -> int:

@@ -1,7 +1,9 @@
-"""Run one expert episode (exploration then skill) and record it frame by frame."""
+"""Run one expert episode (exploration then skill) and record it frame by frame; `play_expert` is the one
+loop that drives an expert in an env (whole episodes here, the RL baselines' explored start)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -29,6 +31,10 @@ class EpisodeRecord:
         default_factory=lambda: np.zeros(0, np.float32)
     )  # (T,) N, after action t
     sim_unstable: bool = False
+    rewards: np.ndarray = field(default_factory=lambda: np.zeros(0, np.float32))  # (T,) after action t
+    # (18,) float32, the observation after the last action (the one a next step would act on)
+    final_state: np.ndarray = field(default_factory=lambda: np.zeros(18, np.float32))
+    terminated: bool = False  # the env's terminated flag after the last action
 
     def __len__(self) -> int:
         return int(self.states.shape[0])
@@ -36,6 +42,60 @@ class EpisodeRecord:
 
 def _state(obs: Any) -> np.ndarray:
     return np.asarray(obs["agent_pos"] if isinstance(obs, dict) else obs, dtype=np.float32)
+
+
+@dataclass
+class Step:
+    """One env step of `play_expert`: the observation the expert acted on, its action, and what the env
+    returned."""
+
+    state: np.ndarray  # (18,) float32, the observation before the action
+    action: np.ndarray  # (6,) the expert's action (before the env's clipping)
+    obs: Any
+    reward: float
+    terminated: bool
+    truncated: bool
+    info: dict[str, Any]
+
+
+@dataclass
+class Played:
+    """Where `play_expert` left the env."""
+
+    obs: Any
+    info: dict[str, Any]
+    steps: int
+    terminated: bool
+    truncated: bool
+
+
+def play_expert(
+    env: Any,
+    expert: Expert,
+    obs: Any,
+    info: dict[str, Any],
+    rng: np.random.Generator,
+    max_steps: int,
+    on_step: Callable[[Step], bool] | None = None,
+) -> Played:
+    """The one expert roll-out loop: reset `expert` on (obs, info) with `rng`, then step `env` with its
+    actions until the expert is done, after `max_steps` steps, on termination or truncation, or when
+    `on_step` (called after every step) returns True. Used for whole episodes (run_expert_episode) and for
+    the RL baselines' explored start (lerobot_seq2seq/baselines/envs.py)."""
+    expert.reset(_state(obs), info, rng)
+    steps = 0
+    terminated = truncated = False
+    while not expert.done and steps < max_steps:
+        state = _state(obs)
+        a = expert.act(state, info)
+        obs, reward, terminated, truncated, info = env.step(a)
+        steps += 1
+        stop = on_step is not None and on_step(
+            Step(state, a, obs, float(reward), bool(terminated), bool(truncated), info)
+        )
+        if stop or terminated or truncated:
+            break
+    return Played(obs, info, steps, bool(terminated), bool(truncated))
 
 
 def run_expert_episode(
@@ -60,31 +120,35 @@ def run_expert_episode(
     states: list[np.ndarray] = []
     actions: list[np.ndarray] = []
     phases: list[float] = []
+    rewards: list[float] = []
     series: dict[str, list[float]] = {k: [] for k in keys}
     force: list[float] = []
-    success = unstable = False
+    success = unstable = terminated = False
     hold_left: int | None = None
+
+    def record(step: Step) -> bool:  # True: stop (success held for hold_steps)
+        nonlocal success, unstable, hold_left, terminated
+        states.append(step.state)
+        actions.append(np.asarray(step.info["applied_action"], dtype=np.float32))
+        phases.append(phase)
+        rewards.append(step.reward)
+        for k in keys:
+            series[k].append(float(step.info[k]))
+        force.append(step.info["contact_force"])
+        success = success or bool(step.info["is_success"])
+        unstable = bool(step.info["sim_unstable"])
+        terminated = step.terminated
+        if success and hold_left is None:
+            hold_left = hold_steps
+        if hold_left is not None:
+            if hold_left <= 0:
+                return True
+            hold_left -= 1
+        return False
+
     for phase, expert in ((PHASE_EXPLORATION, exploration), (PHASE_SKILL, skill)):
-        expert.reset(_state(obs), info, rng)
-        while not expert.done and len(states) < limit:
-            a = expert.act(_state(obs), info)
-            states.append(_state(obs))
-            obs, _, terminated, truncated, info = env.step(a)
-            actions.append(np.asarray(info["applied_action"], dtype=np.float32))
-            phases.append(phase)
-            for k in keys:
-                series[k].append(float(info[k]))
-            force.append(info["contact_force"])
-            success = success or bool(info["is_success"])
-            unstable = bool(info["sim_unstable"])
-            if success and hold_left is None:
-                hold_left = hold_steps
-            if hold_left is not None:
-                if hold_left <= 0:
-                    break
-                hold_left -= 1
-            if terminated or truncated:
-                break
+        played = play_expert(env, expert, obs, info, rng, limit - len(states), record)
+        obs, info = played.obs, played.info
         if (hold_left is not None and hold_left <= 0) or unstable or len(states) >= limit:
             break
         if success and phase == PHASE_SKILL:
@@ -99,4 +163,7 @@ def run_expert_episode(
         metrics={k: np.array(v, dtype=np.float32) for k, v in series.items()},
         contact_force=np.array(force, dtype=np.float32),
         sim_unstable=unstable,
+        rewards=np.array(rewards, dtype=np.float32),
+        final_state=_state(obs),
+        terminated=terminated,
     )

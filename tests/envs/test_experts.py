@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from typing import Any
+
+import gymnasium as gym
 import numpy as np
 import pytest
 
@@ -94,3 +97,34 @@ def test_episode_record_layout(env: DoorOpenEnv) -> None:
         np.testing.assert_array_equal(obs, rec.states[k + 1])
     # the recorded actions are the applied ones and add up to the target
     np.testing.assert_allclose(env.target_pose - rec.states[0, 6:12], rec.actions[:-1].sum(0), atol=1e-5)
+
+
+def test_play_expert_stops_where_asked_and_the_record_ends_where_the_env_is() -> None:
+    from sim_envs.experts.episode import Step, play_expert
+
+    env = DoorOpenEnv(reward_type="sparse")
+    obs, info = env.reset(seed=4)
+    steps: list[Step] = []
+
+    def stop_at_five(step: Step) -> bool:
+        steps.append(step)
+        return len(steps) == 5
+
+    played = play_expert(env, ExplorationExpert(), obs, info, np.random.default_rng(0), 50, stop_at_five)
+    assert (
+        played.steps == 5 and played.obs is steps[-1].obs and not (played.terminated or played.truncated)
+    )  # on_step said stop at step 5
+    obs, info = env.reset(seed=4)
+    assert play_expert(env, ExplorationExpert(), obs, info, np.random.default_rng(0), 3).steps == 3
+
+    class LastObs(gym.Wrapper):
+        def step(self, action: np.ndarray) -> Any:
+            out = self.env.step(action)
+            self.last = out[0]
+            return out
+
+    wrapped = LastObs(env)
+    rec = run_expert_episode(wrapped, 4)
+    assert rec.success and rec.terminated and len(rec.rewards) == len(rec)
+    np.testing.assert_array_equal(rec.rewards, np.r_[np.zeros(len(rec) - 1), 1.0])  # sparse: 1 at success
+    np.testing.assert_array_equal(rec.final_state, wrapped.last)
