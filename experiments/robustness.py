@@ -8,7 +8,9 @@ plus the paper's repeatability test (Table II: 20 episodes at each of 3 fixed po
 training seeds of experiments/table.py). Every cell is `--episodes` (200) held-out episodes of seq2seq-eval
 with `--randomize <cell>`: off, each factor of sim_envs/randomization.py at its realistic value, and
 `realistic` (all of them). The expert runs the same cells. Writes `robustness.md`, `robustness.json` and
-`robustness.png` into `--out`; resumable (finished cells are skipped).
+`robustness.png` into `--out`; resumable (finished cells are skipped). `--policy-set KEY=VALUE` evaluates
+the checkpoints with a run-time setting of their config (e.g. observation_latency_steps=1, the latency the
+robot is known to have).
 """
 
 from __future__ import annotations
@@ -48,20 +50,32 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--repeat-episodes", type=int, default=20, help="episodes per fixed pose")
     ap.add_argument("--cells", default=",".join(CELLS), help="randomization cells (comma-separated)")
+    ap.add_argument(
+        "--policy-set", action="append", default=[], metavar="KEY=VALUE",
+        help="a run-time setting of the checkpoints' policy config (seq2seq-eval --policy.set), e.g. "
+        "observation_latency_steps=1; repeatable; the expert runs as always",
+    )  # fmt: skip
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
+    from lerobot_seq2seq.scripts.eval import parse_overrides
+
+    overrides = parse_overrides(args.policy_set)
     cells = [c for c in args.cells.split(",") if c]
     policies: dict[str, str | Path] = {"expert": "expert", **checkpoints(args.policy)}
     table: dict[str, dict[str, Any]] = {}
     for label, policy in policies.items():
         for cell in cells:
-            res = evaluated(policy, args.env, args.out / label / cell, args.episodes, randomize=cell)
+            run_time = {"policy_overrides": overrides} if overrides and label != "expert" else {}
+            res = evaluated(
+                policy, args.env, args.out / label / cell, args.episodes, randomize=cell, **run_time
+            )
             table.setdefault(cell, {})[label] = rate_of(res)
     repeat: dict[str, dict[str, Any]] = {}
     for k, pose in enumerate(fixed_poses(args.env)):
         for label, policy in policies.items():
+            run_time = {"policy_overrides": overrides} if overrides and label != "expert" else {}
             res = evaluated(policy, args.env, args.out / label / f"pose{k}", args.repeat_episodes,
-                            hidden_state=pose)  # fmt: skip
+                            hidden_state=pose, **run_time)  # fmt: skip
             repeat.setdefault(f"pose{k}", {"pose": pose})[label] = rate_of(res)
     write(args, policies, cells, table, repeat)
     return 0

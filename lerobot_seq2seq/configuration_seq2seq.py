@@ -110,6 +110,12 @@ class Seq2SeqConfig(PreTrainedConfig):
             (force N, torque N m): a constant offset per sample drawn N(0, sigma) per axis, and white noise
             N(0, sigma) per step and axis, in physical units (converted with the wrench's standardisation
             scale, fixed at creation). [0, 0] (default) disables each.
+        observation_latency_steps: L, the known latency of the robot's observations in control steps (a
+            run-time setting, not used in training; take it from the sensing pipeline's data sheet or a
+            measurement: a ROS pipeline feeding a 10 Hz loop is typically 1). The policy reads the
+            exploration's observations L steps late, beside the actions that caused them, and holds still
+            for L steps after its last exploration action before it plans, so that the encoder sees the
+            sequence it was trained on (a departure from the paper, which assumes no latency). 0: none.
         length_weight: weight of the skill-length classifier's loss (a departure from the paper, which
             does not say how M is chosen: a small head predicts M from z_T).
         decoder_input_noise: std of the Gaussian noise added to the decoder's previous-via-point inputs
@@ -150,6 +156,7 @@ class Seq2SeqConfig(PreTrainedConfig):
     wrench_reference: str = "absolute"
     augment_wrench_bias: list[float] = field(default_factory=lambda: [0.0, 0.0])
     augment_wrench_noise: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    observation_latency_steps: int = 0
     length_weight: float = 1.0
 
     decoder_input_noise: float = 0.1
@@ -211,6 +218,12 @@ class Seq2SeqConfig(PreTrainedConfig):
                 value,
                 "two floats >= 0: (force N, torque N m)",
             )
+        _require(
+            isinstance(self.observation_latency_steps, int) and 0 <= self.observation_latency_steps <= 10,
+            "observation_latency_steps",
+            self.observation_latency_steps,
+            "an integer in [0, 10] (control steps)",
+        )
         _require(
             not self.oracle_all_steps or self.oracle_weight > 0,
             "oracle_all_steps",

@@ -205,11 +205,14 @@ class Evaluation:
     zero_wrench: bool = False
     hidden_state: list[float] | None = None
     date: str | None = None
+    # run-time settings of the policy config it was evaluated with (seq2seq-eval --policy.set); None: none
+    policy_settings: dict[str, Any] | None = None
 
     def settings(self) -> tuple[Any, ...]:
         """What identifies the evaluation: re-evaluating the same settings replaces its result."""
         pose = None if self.hidden_state is None else tuple(float(v) for v in self.hidden_state)
-        return (self.env, self.episodes, self.seed, self.randomize, self.zero_wrench, pose)
+        policy = json.dumps(self.policy_settings or {}, sort_keys=True)
+        return (self.env, self.episodes, self.seed, self.randomize, self.zero_wrench, pose, policy)
 
     @classmethod
     def from_eval_output(cls, out: dict[str, Any]) -> Evaluation:
@@ -231,6 +234,7 @@ class Evaluation:
             zero_wrench=bool(cfg.get("zero_wrench", False)),
             hidden_state=None if pose is None else [float(v) for v in pose],
             date=out.get("created"),
+            policy_settings=dict(cfg["policy_overrides"]) if cfg.get("policy_overrides") else None,
         )
 
 
@@ -279,9 +283,10 @@ def evaluation_section(evaluations: list[Evaluation]) -> str:
         ]
         for e in evaluations:
             pose = "drawn per seed" if e.hidden_state is None else "fixed " + str(e.hidden_state)
+            run_time = "".join(f"; policy {k}={v}" for k, v in sorted((e.policy_settings or {}).items()))
             rows.append(
                 f"| `{e.env}` | {e.episodes} | {e.first_seed}-{e.last_seed} | "
-                f"{e.summary.removeprefix('success ')} | {e.randomize} | "
+                f"{e.summary.removeprefix('success ')} | {e.randomize}{run_time} | "
                 f"{'zeroed (touch ablation)' if e.zero_wrench else 'as sensed'} | {pose} | {e.date or '-'} |"
             )
         body = "\n".join(

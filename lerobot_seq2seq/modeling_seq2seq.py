@@ -388,18 +388,29 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
             raise ValueError(f"select_action got {B} envs after reset() started with {s['obs'].shape[0]}.")
         k, lengths = s["step"], s["lengths"]
         action = torch.zeros(B, schema.ACTION_DIM, device=device)  # (B, A)
+        # observation_latency_steps L: the observation received at step k is o_{k-L}; the policy reads the
+        # exploration's observations L steps late (beside the actions that caused them) and holds still for
+        # L steps after its last exploration action, so the encoder sees what it saw in training.
+        lag = cfg.observation_latency_steps
+        last = cfg.max_exploration_steps - 1
 
-        exploring = k < lengths  # (B,)
+        exploring = k < lengths  # (B,) still sending the bank's actions
         if bool(exploring.any()):
-            k_bank = min(k, cfg.max_exploration_steps - 1)
+            k_bank = min(k, last)
             bank_act = s["bank"][s["choice"], k_bank]  # (B, A)
             action = torch.where(exploring.unsqueeze(-1), bank_act, action)
-            s["obs"][exploring, k_bank] = obs[exploring]
             s["act"][exploring, k_bank] = bank_act[exploring]
-            z = self.model.encode(s["obs"][:, : k_bank + 1], s["act"][:, : k_bank + 1])[:, -1]  # (B, Z)
-            self.online_latents.append(torch.where(exploring.unsqueeze(-1), z, torch.nan))
 
-        starting = k == lengths  # (B,) these envs just finished exploring: plan now, once
+        reading = (k - lag < lengths) & (
+            k >= lag
+        )  # (B,) the observation received is one of the exploration's
+        if bool(reading.any()):
+            j = min(k - lag, last)
+            s["obs"][reading, j] = obs[reading]
+            z = self.model.encode(s["obs"][:, : j + 1], s["act"][:, : j + 1])[:, -1]  # (B, Z)
+            self.online_latents.append(torch.where(reading.unsqueeze(-1), z, torch.nan))
+
+        starting = k == lengths + lag  # (B,) these envs just finished exploring: plan now, once
         if bool(starting.any()):
             viapoints, plan_len = self.plan_from_exploration(
                 s["obs"][starting], s["act"][starting], lengths[starting]
@@ -407,8 +418,8 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
             s["plan"][starting], s["plan_len"][starting] = viapoints, plan_len
             self.planned_viapoints, self.planned_lengths = s["plan"].clone(), s["plan_len"].clone()
 
-        m = (k - lengths).clamp(min=0)  # (B,) skill step index
-        in_skill = (k >= lengths) & (m < s["plan_len"])  # (B,)
+        m = (k - lengths - lag).clamp(min=0)  # (B,) skill step index
+        in_skill = (k >= lengths + lag) & (m < s["plan_len"])  # (B,)
         if bool(in_skill.any()):
             goal = s["plan"][torch.arange(B, device=device), m.clamp(max=cfg.max_skill_steps - 1)]  # (B, A)
             bound = torch.tensor(cfg.max_action_step, device=device)  # (A,)

@@ -45,7 +45,7 @@ import logging
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from datetime import datetime
 from pathlib import Path
 from typing import Any, Protocol
@@ -135,11 +135,51 @@ class BatchPolicy(Protocol):
         """Actions (B, 6) for obs (B, 18)."""
 
 
+def override_config(cfg: Any, overrides: dict[str, Any]) -> Any:
+    """`cfg` (a policy config dataclass) with `overrides` set, validated again (its __post_init__); every
+    unknown key named at once. Values: JSON (1, 0.5, true, [1, 2]) or plain strings."""
+    import dataclasses
+
+    names = {f.name for f in dataclasses.fields(cfg)}
+    unknown = sorted(set(overrides) - names)
+    if unknown:
+        raise EvalError(
+            f"--policy.set {', '.join(unknown)}: not fields of the checkpoint's {type(cfg).__name__}; "
+            f"expected some of {', '.join(sorted(names))}"
+        )
+    try:
+        return dataclasses.replace(cfg, **overrides)
+    except (ValueError, TypeError) as exc:
+        raise EvalError(f"--policy.set {overrides}: {exc}") from None
+
+
+def parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    """["observation_latency_steps=1", ...] -> {"observation_latency_steps": 1, ...} (JSON values, or
+    strings); every malformed item named at once."""
+    out: dict[str, Any] = {}
+    bad = [item for item in items if "=" not in item or not item.partition("=")[0]]
+    if bad:
+        raise EvalError(f"--policy.set {', '.join(map(repr, bad))}: expected KEY=VALUE")
+    for item in items:
+        key, _, text = item.partition("=")
+        try:
+            out[key] = json.loads(text)
+        except json.JSONDecodeError:
+            out[key] = text
+    return out
+
+
 class LeRobotPolicy:
     """A LeRobot checkpoint loaded as lerobot-eval loads it (make_policy with the env config, processors
     from the checkpoint), fed the same batch: {observation.state (B, 18) float32, task}."""
 
-    def __init__(self, path: str | Path, env_name: str, device: str = "cpu") -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        env_name: str,
+        device: str = "cpu",
+        overrides: dict[str, Any] | None = None,
+    ) -> None:
         from lerobot.configs.policies import PreTrainedConfig
         from lerobot.policies.factory import make_policy, make_pre_post_processors
 
@@ -152,6 +192,8 @@ class LeRobotPolicy:
                 "(.../checkpoints/<step>/pretrained_model) or 'expert'"
             )
         cfg = PreTrainedConfig.from_pretrained(str(path))
+        if overrides:
+            cfg = override_config(cfg, overrides)
         cfg.pretrained_path = path
         cfg.device = device
         env_cfg = make_env_config(env_name)
@@ -473,6 +515,8 @@ class EvalConfig:
     randomize: str = "off"  # sensor / dynamics perturbations (sim_envs.randomization)
     hidden_state: list[float] | None = None  # a fixed pose for every episode (None: drawn per seed)
     zero_wrench: bool = False  # touch ablation: the policy sees observation.state[0:6] = 0 (ZeroWrench)
+    # run-time settings of a LeRobot checkpoint's policy config (e.g. observation_latency_steps), validated
+    policy_overrides: dict[str, Any] = field(default_factory=dict)
     update_card: bool = True  # record the result in a LeRobot checkpoint folder's model card (README.md)
 
 
@@ -510,9 +554,15 @@ def evaluate(cfg: EvalConfig, policy: BatchPolicy | None = None) -> dict[str, An
             except rl.CheckpointError as exc:
                 raise EvalError(str(exc)) from None
         if policy is None:
+            if cfg.policy_overrides and is_expert:
+                raise EvalError("--policy.set applies to a LeRobot checkpoint, not to the expert")
             policy = (
-                ExpertPolicy(cfg.env) if is_expert else LeRobotPolicy(cfg.policy_path, cfg.env, cfg.device)
+                ExpertPolicy(cfg.env)
+                if is_expert
+                else LeRobotPolicy(cfg.policy_path, cfg.env, cfg.device, cfg.policy_overrides)
             )
+        elif cfg.policy_overrides and not isinstance(policy, LeRobotPolicy):
+            raise EvalError(f"--policy.set applies to a LeRobot checkpoint, not to {type(policy).__name__}")
         card_folder = Path(cfg.policy_path) if isinstance(policy, LeRobotPolicy) and cfg.update_card else None
         if cfg.zero_wrench:
             policy = ZeroWrench(policy)
@@ -666,6 +716,15 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="do not record the result in the checkpoint's model card (README.md)",
     )
+    p.add_argument(
+        "--policy.set",
+        dest="policy_set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a run-time setting of the checkpoint's policy config, e.g. observation_latency_steps=1 (the "
+        "robot's known observation latency); repeatable",
+    )
     p.add_argument("--no-progress", action="store_true")
     return p
 
@@ -696,6 +755,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         update_card=not args.no_card,
     )
     try:
+        cfg.policy_overrides = parse_overrides(args.policy_set)
         out = evaluate(cfg)
     except EvalError as exc:
         print(f"seq2seq-eval: error: {exc}", file=sys.stderr)

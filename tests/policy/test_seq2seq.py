@@ -441,3 +441,44 @@ def _feature(shape, action=False):
     from lerobot.configs.types import FeatureType, PolicyFeature
 
     return PolicyFeature(type=FeatureType.ACTION if action else FeatureType.STATE, shape=shape)
+
+
+@pytest.mark.parametrize("lag", [1, 2])
+def test_known_latency_gives_the_encoder_the_sequence_it_saw_without_latency(
+    synthetic_root, synthetic_episodes, lag
+):
+    """observation_latency_steps L, fed the observations L steps late (the env's latency): the same
+    exploration, then L steps holding still, then the plan of the latency-free run, shifted by L."""
+    cfg = small_config(bank_seed=3)
+    policy, pre, _ = build(cfg, synthetic_root)
+    policy.eval()
+    episodes, n = synthetic_episodes[:3], T_MAX + M_MAX
+    clean = _rollout(policy, pre, episodes, n)
+    clean_obs, clean_plan = policy._state["obs"].clone(), policy.planned_viapoints.clone()
+    choice = policy._state["choice"]
+
+    policy.config.observation_latency_steps = lag
+    policy._generator = torch.Generator().manual_seed(cfg.bank_seed)  # the same explorations
+    late = [
+        {"states": np.concatenate([np.repeat(e["states"][:1], lag, axis=0), e["states"]])} for e in episodes
+    ]
+    delayed = _rollout(policy, pre, late, n + lag)
+    assert torch.equal(policy._state["choice"], choice)
+    assert torch.equal(policy._state["obs"], clean_obs)  # the encoder's input: as without latency
+    assert torch.equal(policy.planned_viapoints, clean_plan)
+    for b in range(len(episodes)):
+        T = int(policy.bank_lengths[choice[b]])
+        assert torch.equal(delayed[b, :T], clean[b, :T])  # the exploration
+        assert torch.equal(delayed[b, T : T + lag], torch.zeros(lag, 6))  # holding still
+        assert torch.equal(delayed[b, T + lag :], clean[b, T:])  # the same skill, L steps later
+
+    policy.config.observation_latency_steps = 0
+    policy._generator = torch.Generator().manual_seed(cfg.bank_seed)
+    unaware = _rollout(policy, pre, late, n + lag)  # latency the policy is not told of: another plan
+    assert not torch.equal(policy.planned_viapoints, clean_plan)
+    assert unaware.shape == delayed.shape
+
+
+def test_observation_latency_steps_is_validated():
+    with pytest.raises(ValueError, match="observation_latency_steps=-1 is invalid: expected an integer in"):
+        small_config(observation_latency_steps=-1)

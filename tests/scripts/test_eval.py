@@ -389,3 +389,46 @@ def test_async_vector_env_gives_the_same_episodes() -> None:
             vec.close()
         rows.append([(r.seed, r.success, r.steps, r.peak_contact_force, r.hidden_state) for r in res])
     assert rows[0] == rows[1]
+
+
+# ── run-time settings of the policy config (--policy.set) ───────────────────────────────────────────────
+
+
+def test_policy_set_reaches_the_policy_and_the_record(seq2seq_ckpt: Path, tmp_path: Path) -> None:
+    from lerobot_seq2seq import model_card
+
+    loaded = ev.LeRobotPolicy(seq2seq_ckpt, "door_open", overrides={"observation_latency_steps": 2})
+    assert loaded.policy.config.observation_latency_steps == 2
+    assert ev.LeRobotPolicy(seq2seq_ckpt, "door_open").policy.config.observation_latency_steps == 0
+    cfg = ev.EvalConfig(
+        policy_path=str(seq2seq_ckpt), episodes=2, n_envs=2, progress=False, randomize="latency",
+        policy_overrides=ev.parse_overrides(["observation_latency_steps=1"]), update_card=False,
+    )  # fmt: skip
+    out = ev.evaluate(cfg)
+    assert out["config"]["policy_overrides"] == {"observation_latency_steps": 1}
+    e = model_card.Evaluation.from_eval_output(out)
+    assert e.policy_settings == {"observation_latency_steps": 1}
+    plain = model_card.Evaluation.from_eval_output(
+        {**out, "config": {**out["config"], "policy_overrides": {}}}
+    )
+    assert e.settings() != plain.settings()  # a result with the setting does not replace one without it
+    assert "latency; policy observation_latency_steps=1" in model_card.evaluation_section([e])
+
+
+def test_policy_set_refuses_what_the_config_does_not_take(
+    seq2seq_ckpt: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(ev.EvalError, match=r"--policy.set colour, latency: not fields of .*Seq2SeqConfig"):
+        ev.LeRobotPolicy(seq2seq_ckpt, "door_open", overrides={"colour": 1, "latency": 2})
+    with pytest.raises(ev.EvalError, match="observation_latency_steps=-1 is invalid"):
+        ev.LeRobotPolicy(seq2seq_ckpt, "door_open", overrides={"observation_latency_steps": -1})
+    assert ev.parse_overrides(["a=1", "b=[0.5, 1]", "c=true", "d=mode"]) == {
+        "a": 1, "b": [0.5, 1], "c": True, "d": "mode",
+    }  # fmt: skip
+    with pytest.raises(ev.EvalError, match="'x', '=1': expected KEY=VALUE"):
+        ev.parse_overrides(["x", "=1", "y=2"])
+    with pytest.raises(ev.EvalError, match="not to the expert"):
+        ev.evaluate(ev.EvalConfig(policy_path=ev.EXPERT, episodes=1, n_envs=1, progress=False,
+                                  policy_overrides={"observation_latency_steps": 1}))  # fmt: skip
+    assert ev.main(["--policy.path", str(seq2seq_ckpt), "--episodes", "1", "--policy.set", "nope"]) != 0
+    assert "expected KEY=VALUE" in capsys.readouterr().err
