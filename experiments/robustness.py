@@ -62,20 +62,21 @@ def main(argv: list[str] | None = None) -> int:
     overrides = parse_overrides(args.policy_set)
     cells = [c for c in args.cells.split(",") if c]
     policies: dict[str, str | Path] = {"expert": "expert", **checkpoints(args.policy)}
+    # the checkpoints' run-time settings (the expert runs as always)
+    run_time = {label: ({"policy_overrides": overrides} if overrides and label != "expert" else {})
+                for label in policies}  # fmt: skip
     table: dict[str, dict[str, Any]] = {}
     for label, policy in policies.items():
         for cell in cells:
-            run_time = {"policy_overrides": overrides} if overrides and label != "expert" else {}
             res = evaluated(
-                policy, args.env, args.out / label / cell, args.episodes, randomize=cell, **run_time
+                policy, args.env, args.out / label / cell, args.episodes, randomize=cell, **run_time[label]
             )
             table.setdefault(cell, {})[label] = rate_of(res)
     repeat: dict[str, dict[str, Any]] = {}
     for k, pose in enumerate(fixed_poses(args.env)):
         for label, policy in policies.items():
-            run_time = {"policy_overrides": overrides} if overrides and label != "expert" else {}
             res = evaluated(policy, args.env, args.out / label / f"pose{k}", args.repeat_episodes,
-                            hidden_state=pose, **run_time)  # fmt: skip
+                            hidden_state=pose, **run_time[label])  # fmt: skip
             repeat.setdefault(f"pose{k}", {"pose": pose})[label] = rate_of(res)
     write(args, policies, cells, table, repeat)
     return 0

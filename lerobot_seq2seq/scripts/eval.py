@@ -45,7 +45,7 @@ import logging
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields, replace
 from datetime import datetime
 from pathlib import Path
 from typing import Any, Protocol
@@ -138,9 +138,7 @@ class BatchPolicy(Protocol):
 def override_config(cfg: Any, overrides: dict[str, Any]) -> Any:
     """`cfg` (a policy config dataclass) with `overrides` set, validated again (its __post_init__); every
     unknown key named at once. Values: JSON (1, 0.5, true, [1, 2]) or plain strings."""
-    import dataclasses
-
-    names = {f.name for f in dataclasses.fields(cfg)}
+    names = {f.name for f in fields(cfg)}
     unknown = sorted(set(overrides) - names)
     if unknown:
         raise EvalError(
@@ -148,7 +146,7 @@ def override_config(cfg: Any, overrides: dict[str, Any]) -> Any:
             f"expected some of {', '.join(sorted(names))}"
         )
     try:
-        return dataclasses.replace(cfg, **overrides)
+        return replace(cfg, **overrides)
     except (ValueError, TypeError) as exc:
         raise EvalError(f"--policy.set {overrides}: {exc}") from None
 
