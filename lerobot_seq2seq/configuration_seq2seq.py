@@ -116,6 +116,18 @@ class Seq2SeqConfig(PreTrainedConfig):
             exploration's observations L steps late, beside the actions that caused them, and holds still
             for L steps after its last exploration action before it plans, so that the encoder sees the
             sequence it was trained on (a departure from the paper, which assumes no latency). 0: none.
+        homing: before it explores, the policy servoes the tool to the pose the chosen exploration of its
+            bank started from (its episode's first EE pose, carried in the checkpoint) whenever the robot
+            starts elsewhere, then waits for it to settle, so that the exploration's touches and the skill's
+            via-points (relative to the start) happen where the demonstration's did: a robot starts where
+            its last motion left it (sim_envs.randomization "start"). A run-time setting; a departure from
+            the paper, whose robot starts at home. No-op when the robot already starts there (within
+            `homing_tolerance`, at rest: zero steps, the episode is the same), and for checkpoints written
+            before the bank carried its start poses.
+        homing_tolerance: (position m, rotation rad): arrived when the EE pose is this close to the start
+            pose and moving slower than `homing_speed_tolerance` (m/s, rad/s).
+        max_homing_steps: the policy explores after this many control steps of homing even if it has not
+            arrived (the episode's step limit counts homing steps too).
         length_weight: weight of the skill-length classifier's loss (a departure from the paper, which
             does not say how M is chosen: a small head predicts M from z_T).
         decoder_input_noise: std of the Gaussian noise added to the decoder's previous-via-point inputs
@@ -157,6 +169,10 @@ class Seq2SeqConfig(PreTrainedConfig):
     augment_wrench_bias: list[float] = field(default_factory=lambda: [0.0, 0.0])
     augment_wrench_noise: list[float] = field(default_factory=lambda: [0.0, 0.0])
     observation_latency_steps: int = 0
+    homing: bool = True
+    homing_tolerance: list[float] = field(default_factory=lambda: [0.0005, 0.005])
+    homing_speed_tolerance: list[float] = field(default_factory=lambda: [0.005, 0.05])
+    max_homing_steps: int = 20
     length_weight: float = 1.0
 
     decoder_input_noise: float = 0.1
@@ -223,6 +239,20 @@ class Seq2SeqConfig(PreTrainedConfig):
             "observation_latency_steps",
             self.observation_latency_steps,
             "an integer in [0, 10] (control steps)",
+        )
+        for name in ("homing_tolerance", "homing_speed_tolerance"):
+            value = getattr(self, name)
+            _require(
+                len(value) == 2 and all(float(v) > 0 for v in value),
+                name,
+                value,
+                "two floats > 0: (position, rotation)",
+            )
+        _require(
+            isinstance(self.max_homing_steps, int) and 0 <= self.max_homing_steps <= 100,
+            "max_homing_steps",
+            self.max_homing_steps,
+            "an integer in [0, 100] (control steps)",
         )
         _require(
             not self.oracle_all_steps or self.oracle_weight > 0,

@@ -48,6 +48,7 @@ class TrainingEpisodes:
 
     bank_actions: np.ndarray  # (E, T, A) expert exploration actions, zero-padded
     bank_lengths: np.ndarray  # (E,)
+    bank_start: np.ndarray  # (E, 6) the EE pose each exploration started from (m, rad), physical units
     action_scale: np.ndarray  # (A,) std of the actions
     viapoint_loc: np.ndarray  # (A,) mean of the via-points
     viapoint_scale: np.ndarray  # (A,) std of the via-points
@@ -182,6 +183,7 @@ class EpisodeTable:
         skill_prev = np.zeros((E, max_skill, schema.ACTION_DIM), np.float32)
         skill_target = np.zeros((E, max_skill, schema.ACTION_DIM), np.float32)
         explore_len, skill_len = np.zeros(E, np.int64), np.zeros(E, np.int64)
+        start_pose = np.full((E, schema.POSE_DIM), np.nan, np.float32)  # (E, 6)
         viapoints, problems = [], []
         std_states = standardize(torch.from_numpy(states)).numpy()  # (N, O), once for the whole dataset
         for r, (a, b) in enumerate(zip(starts, ends, strict=True)):
@@ -206,6 +208,7 @@ class EpisodeTable:
             skill_target[r, :n_s] = target[n_e:].numpy()
             skill_prev[r, :n_s] = (target - act)[n_e:].numpy()
             explore_len[r], skill_len[r] = n_e, n_s
+            start_pose[r] = states[a, schema.POSE_SLICE]
             viapoints.append(schema.viapoints_from_actions(actions[a:b])[n_e - 1 :])  # p_0 .. p_M
         if problems:
             raise ValueError(
@@ -228,6 +231,7 @@ class EpisodeTable:
         kept = TrainingEpisodes(
             bank_actions=explore_act,
             bank_lengths=explore_len,
+            bank_start=start_pose,
             action_scale=np.maximum(actions.std(axis=0), 1e-4).astype(np.float32),
             viapoint_loc=vp.mean(axis=0).astype(np.float32),
             viapoint_scale=np.maximum(vp.std(axis=0), 1e-4).astype(np.float32),

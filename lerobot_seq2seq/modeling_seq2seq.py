@@ -12,7 +12,9 @@ Departures from the paper, all flagged where they happen:
   they are standardised with statistics fixed from the training data when the policy is created (the
   processor cannot do it: via-points are not a dataset column);
 - the skill length M is predicted from z_T (a classifier over 1..max_skill_steps), so it need not be fixed;
-- Eq. 6's sum over steps is averaged over valid steps.
+- Eq. 6's sum over steps is averaged over valid steps;
+- before exploring, the policy servoes to the pose its chosen exploration started from when the robot starts
+  elsewhere (`Seq2SeqConfig.homing`; the paper's robot starts at home).
 """
 
 from __future__ import annotations
@@ -172,7 +174,9 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
     `select_action` serves B envs stepping together. After `reset()` each env gets an exploration
     trajectory from the bank (actions relative to the start pose), executes it while the policy records
     the (o_t, a_t) it sees, then the policy encodes them, plans the whole skill trajectory once and emits
-    it as target displacements. `online_latents` holds z_t after every exploration step (NaN where an env
+    it as target displacements. A robot that starts away from the pose the chosen exploration started from
+    is first servoed there (`Seq2SeqConfig.homing`); `homing_steps` (B,) says how many steps that took.
+    `online_latents` holds z_t after every exploration step (NaN where an env
     was not exploring), `planned_viapoints` / `planned_lengths` the plan, for replays.
 
     The bank of a policy created from a dataset starts as every episode's exploration; each training
@@ -194,6 +198,9 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
     )  # fmt: skip
     bank_actions: Tensor
     bank_lengths: Tensor
+    bank_start: Tensor
+    state_loc: Tensor
+    state_scale: Tensor
 
     def __init__(self, config: Seq2SeqConfig, dataset_meta: Any = None, **kwargs: Any) -> None:
         super().__init__(config)
@@ -240,8 +247,29 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
             self.model.action_scale.copy_(torch.from_numpy(kept.action_scale))
             self.model.viapoint_loc.copy_(torch.from_numpy(kept.viapoint_loc))
             self.model.viapoint_scale.copy_(torch.from_numpy(kept.viapoint_scale))
+        # Where each bank exploration started (m, rad; NaN: a checkpoint from before the bank carried it) and
+        # the preprocessor's map back to physical units, raw = standardised * scale + loc (18,), for homing.
+        self.register_buffer("bank_start", torch.full((N, schema.POSE_DIM), torch.nan))
+        self.register_buffer("state_loc", torch.full((schema.STATE_DIM,), torch.nan))
+        self.register_buffer("state_scale", torch.full((schema.STATE_DIM,), torch.nan))
+        if kept is not None and self._seen is not None:
+            self.bank_start.copy_(torch.from_numpy(kept.bank_start))
+        if dataset_meta is not None:
+            # The normaliser is affine per channel (mean/std, min/max or identity): two points give it.
+            ends = state_standardizer(config, stats)(torch.stack([torch.zeros(18), torch.ones(18)]))  # (2, O)
+            self.state_scale.copy_(1.0 / (ends[1] - ends[0]))
+            self.state_loc.copy_(-ends[0] * self.state_scale)
+            # The preprocessor follows this dataset's statistics even when a checkpoint is fine-tuned on it
+            # (lerobot-train gives it them), so its map back must too, not the checkpoint's.
+            self.register_load_state_dict_pre_hook(self._keep_own_state_map)
         self._generator = torch.Generator().manual_seed(config.bank_seed)
         self.reset()
+
+    def _keep_own_state_map(
+        self, module: nn.Module, state_dict: dict[str, Tensor], prefix: str, *_: Any
+    ) -> None:
+        for name in ("state_loc", "state_scale"):
+            state_dict[prefix + name] = getattr(self, name).clone()
 
     def get_optim_params(self) -> Any:
         return self.parameters()
@@ -303,23 +331,25 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
 
     # ---- the exploration bank ---------------------------------------------------------------------------
 
-    def exploration_bank(self) -> tuple[Tensor, Tensor]:
-        """The bank the policy replays and saves: actions (N, T, A) and lengths (N,). From a dataset: the
-        explorations of the episodes seen in training (all of them before the first training step)."""
+    def exploration_bank(self) -> tuple[Tensor, Tensor, Tensor]:
+        """The bank the policy replays and saves: actions (N, T, A), lengths (N,), start poses (N, 6). From
+        a dataset: the explorations of the episodes seen in training (all of them before the first training
+        step)."""
         if self._seen is None or not bool(self._seen.any()):
-            return self.bank_actions, self.bank_lengths
+            return self.bank_actions, self.bank_lengths, self.bank_start
         keep = self._seen.to(self.bank_actions.device)
-        return self.bank_actions[keep], self.bank_lengths[keep]
+        return self.bank_actions[keep], self.bank_lengths[keep], self.bank_start[keep]
 
     def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
         """LeRobot's save, with the bank compacted to `exploration_bank()` (config and weights alike), and
         the model card."""
-        bank_actions, bank_lengths = self.exploration_bank()
+        bank_actions, bank_lengths, bank_start = self.exploration_bank()
         config = copy.copy(self.config)
         config.exploration_bank_size = len(bank_lengths)
         config._save_pretrained(save_directory)
         weights = dict(self.state_dict() if state_dict is None else state_dict)
         weights["bank_actions"], weights["bank_lengths"] = bank_actions, bank_lengths
+        weights["bank_start"] = bank_start
         weights = {k: v.detach().contiguous() for k, v in weights.items()}
         total = sum(v.numel() * v.element_size() for v in weights.values())
         save_torch_state_dict(weights, str(save_directory), max_shard_size=max(total, 1))
@@ -353,16 +383,25 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
         self.online_latents: list[Tensor] = []
         self.planned_viapoints: Tensor | None = None
         self.planned_lengths: Tensor | None = None
+        self.homing_steps: Tensor | None = None
 
-    def _start(self, B: int, device: torch.device) -> dict[str, Any]:
+    def can_home(self) -> bool:
+        """Whether this policy knows where its explorations started (checkpoints from before the bank carried
+        its start poses do not) and how to read physical poses: homing needs both."""
+        _, _, start = self.exploration_bank()
+        return bool(torch.isfinite(start).all()) and bool(torch.isfinite(self.state_scale).all())
+
+    def _start(self, B: int, obs: Tensor) -> dict[str, Any]:
         if self.config.exploration_bank_size == 0:
             raise RuntimeError(
                 "Seq2SeqPolicy has an empty exploration bank: it was created without a training dataset. "
                 "Train it with lerobot-train (the bank is read from --dataset.root) or load a checkpoint."
             )
-        bank_actions, bank_lengths = self.exploration_bank()
+        bank_actions, bank_lengths, bank_start = self.exploration_bank()
         choice = torch.randint(0, len(bank_lengths), (B,), generator=self._generator)
-        cfg, A = self.config, schema.ACTION_DIM
+        cfg, A, device = self.config, schema.ACTION_DIM, obs.device
+        homing = cfg.homing and self.can_home()
+        raw = obs * self.state_scale.to(device) + self.state_loc.to(device)  # (B, O) physical
         return {
             "step": 0,
             "choice": choice.to(device),  # (B,)
@@ -373,7 +412,34 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
             "target": torch.zeros(B, A, device=device),  # (B, A) controller target, from the start pose
             "plan": torch.zeros(B, cfg.max_skill_steps, A, device=device),  # (B, M, A)
             "plan_len": torch.zeros(B, dtype=torch.long, device=device),  # (B,)
+            # The step each env's exploration begins at: 0, or once homing has arrived (unknown: a step
+            # beyond any episode).
+            "explore_from": torch.full((B,), 1 << 30 if homing else 0, dtype=torch.long, device=device),
+            "home": bank_start[choice.to(bank_start.device)].to(device),  # (B, 6) where the exploration began
+            "home_target": raw[:, schema.POSE_SLICE].clone(),  # (B, 6) controller target while homing
         }
+
+    def _home(self, s: dict[str, Any], obs: Tensor, k: int) -> Tensor:
+        """One homing step (B, A): towards each homing env's start pose, zero for the others; marks the envs
+        that have arrived (pose within homing_tolerance; at rest too once homing has moved the robot: one
+        that starts there is not homed) or run out of max_homing_steps."""
+        cfg, device = self.config, obs.device
+        homing = s["explore_from"] > k  # (B,)
+        raw = obs * self.state_scale.to(device) + self.state_loc.to(device)  # (B, O) physical
+        err = raw[:, schema.POSE_SLICE] - s["home"]  # (B, 6)
+        vel = raw[:, schema.VELOCITY_SLICE]  # (B, 6)
+        (tol_p, tol_r), (tol_v, tol_w) = cfg.homing_tolerance, cfg.homing_speed_tolerance
+        there = (err[:, :3].norm(dim=-1) <= tol_p) & (err[:, 3:].norm(dim=-1) <= tol_r)  # (B,)
+        still = (vel[:, :3].norm(dim=-1) <= tol_v) & (vel[:, 3:].norm(dim=-1) <= tol_w)  # (B,)
+        arrived = there & (still | (k == 0))  # (B,)
+        done = homing & (arrived | (k >= cfg.max_homing_steps))
+        s["explore_from"] = torch.where(done, k, s["explore_from"])
+        homing = homing & ~done
+        bound = torch.tensor(cfg.max_action_step, device=device)  # (A,)
+        step = torch.clamp(s["home"] - s["home_target"], -bound, bound)  # (B, A) never beyond the env's bound
+        step = torch.where(homing.unsqueeze(-1), step, torch.zeros_like(step))
+        s["home_target"] = s["home_target"] + step
+        return step
 
     @torch.no_grad()
     def select_action(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
@@ -382,11 +448,15 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
         check_state_batch(obs)
         B, device = obs.shape[0], obs.device
         if self._state is None:
-            self._state = self._start(B, device)
+            self._state = self._start(B, obs)
         s, cfg = self._state, self.config
         if s["obs"].shape[0] != B:
             raise ValueError(f"select_action got {B} envs after reset() started with {s['obs'].shape[0]}.")
-        k, lengths = s["step"], s["lengths"]
+        step_k = s["step"]
+        home_action = self._home(s, obs, step_k) if bool((s["explore_from"] > step_k).any()) else None
+        self.homing_steps = s["explore_from"].clamp(max=step_k + 1)
+        k, lengths = step_k - s["explore_from"], s["lengths"]  # (B,) steps since each exploration began
+        rows = torch.arange(B, device=device)
         action = torch.zeros(B, schema.ACTION_DIM, device=device)  # (B, A)
         # observation_latency_steps L: the observation received at step k is o_{k-L}; the policy reads the
         # exploration's observations L steps late (beside the actions that caused them) and holds still for
@@ -394,20 +464,21 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
         lag = cfg.observation_latency_steps
         last = cfg.max_exploration_steps - 1
 
-        exploring = k < lengths  # (B,) still sending the bank's actions
+        exploring = (k >= 0) & (k < lengths)  # (B,) still sending the bank's actions
         if bool(exploring.any()):
-            k_bank = min(k, last)
+            k_bank = k.clamp(0, last)  # (B,)
             bank_act = s["bank"][s["choice"], k_bank]  # (B, A)
             action = torch.where(exploring.unsqueeze(-1), bank_act, action)
-            s["act"][exploring, k_bank] = bank_act[exploring]
+            s["act"][rows[exploring], k_bank[exploring]] = bank_act[exploring]
 
-        reading = (k - lag < lengths) & (
-            k >= lag
+        reading = (k >= lag) & (
+            k - lag < lengths
         )  # (B,) the observation received is one of the exploration's
         if bool(reading.any()):
-            j = min(k - lag, last)
-            s["obs"][reading, j] = obs[reading]
-            z = self.model.encode(s["obs"][:, : j + 1], s["act"][:, : j + 1])[:, -1]  # (B, Z)
+            j = (k - lag).clamp(0, last)  # (B,)
+            s["obs"][rows[reading], j[reading]] = obs[reading]
+            n = int(j[reading].max()) + 1  # the encoder is causal: z at j only sees steps up to j
+            z = self.model.encode(s["obs"][:, :n], s["act"][:, :n])[rows, j.clamp(max=n - 1)]  # (B, Z)
             self.online_latents.append(torch.where(reading.unsqueeze(-1), z, torch.nan))
 
         starting = k == lengths + lag  # (B,) these envs just finished exploring: plan now, once
@@ -421,10 +492,10 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
         m = (k - lengths - lag).clamp(min=0)  # (B,) skill step index
         in_skill = (k >= lengths + lag) & (m < s["plan_len"])  # (B,)
         if bool(in_skill.any()):
-            goal = s["plan"][torch.arange(B, device=device), m.clamp(max=cfg.max_skill_steps - 1)]  # (B, A)
+            goal = s["plan"][rows, m.clamp(max=cfg.max_skill_steps - 1)]  # (B, A)
             bound = torch.tensor(cfg.max_action_step, device=device)  # (A,)
             step = torch.clamp(goal - s["target"], -bound, bound)  # (B, A) never beyond the env's bound
             action = torch.where(in_skill.unsqueeze(-1), step, action)
-        s["target"] = s["target"] + action
-        s["step"] = k + 1
-        return action
+        s["target"] = s["target"] + action  # relative to where the exploration began
+        s["step"] = step_k + 1
+        return action if home_action is None else action + home_action

@@ -451,7 +451,9 @@ def trace_from_rollout(
             plan_frame = t
             length = int(policy.planned_lengths[0])
             plan = np.asarray(policy.planned_viapoints[0, :length].cpu().numpy(), dtype=np.float64)
-        phases.append(schema.PHASE_EXPLORATION if exploring else schema.PHASE_SKILL)
+        homed = getattr(policy, "homing_steps", None)  # Seq2Seq: steps spent homing, before it explores
+        homing = homed is not None and int(homed[0]) > t
+        phases.append(schema.PHASE_EXPLORATION if exploring or homing else schema.PHASE_SKILL)
         a = action[0].detach().cpu().numpy().astype(np.float32)
         obs, _, terminated, truncated, info = genv.step(a)
         actions.append(np.asarray(info.get("applied_action", a), dtype=np.float32))

@@ -192,7 +192,7 @@ def test_the_bank_keeps_the_episodes_that_reached_forward(tmp_path, distinct_roo
     policy.forward(pre(batch_of(ds, list(range(0, len(ds), 5)))))
     policy.eval()
     policy.forward(pre(batch_of(training_dataset(cfg, distinct_root), [16 * 20])))  # an eval episode
-    actions, lengths = policy.exploration_bank()
+    actions, lengths, _ = policy.exploration_bank()
     assert torch.equal(actions, full_bank[chosen]) and lengths.tolist() == [6, 6, 6]
     policy.save_pretrained(tmp_path / "ckpt")
     loaded = Seq2SeqPolicy.from_pretrained(tmp_path / "ckpt")
