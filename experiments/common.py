@@ -73,6 +73,14 @@ VARIANTS: dict[str, Variant] = {
             ("--policy.augment_wrench_bias=[1.5,0.03]", "--policy.augment_wrench_noise=[0.3,0.01]"),
             "seq2seq_augment",
         ),
+        # the start reference cancels a bias exactly but makes the first reading's noise an offset of the
+        # whole exploration; noise augmentation in training (applied before the reference) teaches that
+        Variant(
+            "Seq2Seq (wrench from start + noise augmentation)",
+            "seq2seq",
+            ("--policy.wrench_reference=start", "--policy.augment_wrench_noise=[0.3,0.01]"),
+            "seq2seq_start_noise",
+        ),
     )
 }
 TABLE_VARIANTS = ("Seq2Seq", "Seq2Seq-Oracle", "Seq2Seq-Oracle (every z_t)", "Seq2Seq-LSTM", "BC-LSTM")

@@ -14,7 +14,12 @@ final checkpoint is evaluated like the plain ones, and its `dagger_log.csv` give
 
 Writes `demos_vs_success.csv` (method, variant, demos, training seed, interaction steps, successes, episodes,
 Wilson interval) and `demos_vs_success.png` (success against demonstrations and against interaction steps,
-mean and spread over seeds). Resumable: finished steps are skipped.
+mean and spread over seeds), and the interaction-steps curves in the RL baselines' curve format
+(`curve_<method>_<variant>.csv`, lerobot_seq2seq/baselines/curves.py), so that `seq2seq-rl plot --logx` draws
+them with the RL curves on the same axes (the paper's Fig. 5): plain, one row per number of demonstrations
+(success pooled over the training seeds' episodes, with its Wilson interval); DAgger, one row per run.
+Their `wall_s` is NaN: the imitation points' time is not measured on that axis. Resumable: finished steps
+are skipped.
 """
 
 from __future__ import annotations
@@ -26,6 +31,8 @@ import subprocess
 import sys
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -87,12 +94,48 @@ def dagger(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
     return rows
 
 
+def write_curves(out: Path, rows: list[dict[str, Any]]) -> list[Path]:
+    """`curve_<method>_<variant>.csv` per (method, variant), in the RL curves' format (see the docstring)."""
+    from dataclasses import asdict
+
+    from lerobot_seq2seq.baselines.curves import COLUMNS as CURVE_COLUMNS
+    from lerobot_seq2seq.baselines.curves import CurvePoint
+    from lerobot_seq2seq.scripts.stats import SuccessRate
+
+    groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault((r["method"], r["variant"]), []).append(r)
+    written = []
+    for (method, variant), rs in groups.items():
+        if method == "dagger":  # one point per run
+            pooled = [[r] for r in sorted(rs, key=lambda r: int(r["interaction_steps"]))]
+        else:  # one point per number of demonstrations, the seeds' episodes pooled
+            by_n: dict[int, list[dict[str, Any]]] = {}
+            for r in rs:
+                by_n.setdefault(int(r["demos"]), []).append(r)
+            pooled = [by_n[n] for n in sorted(by_n)]
+        points = []
+        for group in pooled:
+            sr = SuccessRate.of(
+                sum(int(r["successes"]) for r in group), sum(int(r["episodes"]) for r in group)
+            )
+            steps = round(float(np.mean([int(r["interaction_steps"]) for r in group])))
+            points.append(CurvePoint(steps, sr.rate, sr.low, sr.high, sr.n, float("nan")))
+        slug = variant.lower().replace(" ", "_").replace("-", "_")
+        path = out / f"curve_{method}_{slug}.csv"
+        with open(path, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=CURVE_COLUMNS)
+            w.writeheader()
+            w.writerows(asdict(p) for p in points)
+        written.append(path)
+    return written
+
+
 def plot(path: Path, task: str, rows: list[dict[str, Any]]) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
     groups: dict[tuple[str, str], dict[int, list[dict[str, Any]]]] = {}
@@ -150,7 +193,8 @@ def main(argv: list[str] | None = None) -> int:
         w.writeheader()
         w.writerows(rows)
     plot(args.out / "demos_vs_success.png", args.env, rows)
-    log(f"wrote {args.out / 'demos_vs_success.csv'} and .png")
+    curves = write_curves(args.out, rows)
+    log(f"wrote {args.out / 'demos_vs_success.csv'}, .png and {', '.join(c.name for c in curves)}")
     return 0
 
 

@@ -84,6 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--curve", action="append", required=True, metavar="LABEL=CSV")
     g.add_argument("--png", required=True)
     g.add_argument("--title", default="")
+    g.add_argument("--logx", action="store_true", help="log-scale steps (imitation and RL curves together)")
     return p
 
 
@@ -160,7 +161,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 if not sep:
                     raise ValueError(f"--curve {item!r}, expected LABEL=path/to/curve.csv")
                 pairs.append((label, path))
-            print(f"wrote {plot_curves(pairs, args.png, args.title)}")
+            print(f"wrote {plot_curves(pairs, args.png, args.title, args.logx)}")
     except (ValueError, FileExistsError, FileNotFoundError, RuntimeError) as exc:
         print(f"seq2seq-rl: error: {exc}", file=sys.stderr)
         return EXIT_INVALID

@@ -52,8 +52,12 @@ def read_curve(path: str | Path) -> list[CurvePoint]:
     ]
 
 
-def plot_curves(curves: Sequence[tuple[str, str | Path]], png: str | Path, title: str = "") -> Path:
-    """Success (%) against interaction steps, one line per (label, csv), the 95% Wilson band shaded."""
+def plot_curves(
+    curves: Sequence[tuple[str, str | Path]], png: str | Path, title: str = "", logx: bool = False
+) -> Path:
+    """Success (%) against interaction steps, one line per (label, csv), the 95% Wilson band shaded; `logx`
+    for curves whose steps differ by orders of magnitude (imitation from a few thousand steps, RL from
+    hundreds of thousands)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -67,6 +71,8 @@ def plot_curves(curves: Sequence[tuple[str, str | Path]], png: str | Path, title
         x = [p.interaction_steps for p in pts]
         ax.plot(x, [100 * p.success_rate for p in pts], marker="o", ms=3, label=label)
         ax.fill_between(x, [100 * p.ci95_low for p in pts], [100 * p.ci95_high for p in pts], alpha=0.2)
+    if logx:
+        ax.set_xscale("log")
     ax.set_xlabel("interaction steps")
     ax.set_ylabel("success (%)")
     ax.set_ylim(-2, 102)

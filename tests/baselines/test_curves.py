@@ -1,0 +1,45 @@
+"""The imitation curves of experiments/demos_vs_success.py in the RL curves' format, drawn with them."""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+from lerobot_seq2seq.baselines.cli import main as rl_main
+from lerobot_seq2seq.baselines.curves import read_curve
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "experiments"))
+
+import demos_vs_success
+
+
+def _row(method: str, demos: int, seed: int, steps: int, successes: int) -> dict:
+    return {"method": method, "variant": "Seq2Seq", "demos": demos, "train_seed": seed,
+            "interaction_steps": steps, "successes": successes, "episodes": 200}  # fmt: skip
+
+
+def test_imitation_points_become_curves_the_rl_plot_reads(tmp_path: Path) -> None:
+    rows = [
+        _row("plain", 10, 1000, 660, 140), _row("plain", 10, 1001, 660, 130),
+        _row("plain", 5, 1000, 326, 90), _row("plain", 5, 1001, 326, 60),
+        _row("dagger", 20, 1001, 1700, 150), _row("dagger", 20, 1000, 1634, 124),
+    ]  # fmt: skip
+    paths = demos_vs_success.write_curves(tmp_path, rows)
+    assert sorted(p.name for p in paths) == ["curve_dagger_seq2seq.csv", "curve_plain_seq2seq.csv"]
+    plain = read_curve(tmp_path / "curve_plain_seq2seq.csv")
+    assert [p.interaction_steps for p in plain] == [326, 660]  # one point per number of demonstrations
+    assert [p.episodes for p in plain] == [400, 400]  # the seeds' episodes pooled
+    assert plain[0].success_rate == 150 / 400 and plain[0].ci95_low < 0.375 < plain[0].ci95_high
+    assert all(math.isnan(p.wall_s) for p in plain)  # not measured for imitation points
+    dagger = read_curve(tmp_path / "curve_dagger_seq2seq.csv")
+    assert [(p.interaction_steps, p.success_rate) for p in dagger] == [(1634, 0.62), (1700, 0.75)]
+    rl = tmp_path / "rl.csv"
+    rl.write_text(
+        "interaction_steps,success_rate,ci95_low,ci95_high,episodes,wall_s\n10000,0.0,0.0,0.11,30,68.1\n"
+    )
+    png = tmp_path / "fig5.png"
+    code = rl_main(
+        ["plot", "--logx", "--png", str(png), "--curve", f"Seq2Seq={paths[0]}", f"--curve=SAC={rl}"]
+    )
+    assert code == 0 and png.stat().st_size > 10_000
