@@ -9,8 +9,10 @@ Plain: nested datasets (demonstrations with recording seeds 0..n-1, so each hold
 (and with `--oracle` Seq2Seq-Oracle) trained on each for each training seed, evaluated on `--eval-episodes`
 held-out episodes. Interaction steps of a plain point: the env steps of its n expert episodes. DAgger: one
 `seq2seq-dagger` run per training seed (5 expert demonstrations, then the policy explores, plans, and the
-expert corrects its failed skills, up to `--max-demos`, stopping after 10 consecutive successes); the run's
-final checkpoint is evaluated like the plain ones, and its `dagger_log.csv` gives demos and interaction steps.
+expert corrects its failed skills, up to `--max-demos`, stopping after 10 consecutive successes), collection
+only; its dataset is then trained exactly like a plain point (the same steps, seed and code), so the two
+differ only in their data ("dagger"), and the run's own last fine-tuned checkpoint is evaluated too
+("dagger (last fine-tune)"); `dagger_state.json` gives demos and interaction steps.
 
 Writes `demos_vs_success.csv` (method, variant, demos, training seed, interaction steps, successes, episodes,
 Wilson interval) and `demos_vs_success.png` (success against demonstrations and against interaction steps,
@@ -40,6 +42,13 @@ from common import TRAIN_SEEDS, VARIANTS, dataset, evaluated, log, rate_of, trai
 
 COLUMNS = ("method", "variant", "demos", "train_seed", "interaction_steps", "successes", "episodes",
            "rate", "ci95_low", "ci95_high")  # fmt: skip
+
+
+LABELS = {
+    "plain": "expert demos",
+    "dagger": "DAgger data, trained like the plain points",
+    "dagger (last fine-tune)": "DAgger, its last fine-tuned checkpoint",
+}
 
 
 def point(method: str, variant: str, demos: int, seed: int, steps: int, r: Any) -> dict[str, Any]:
@@ -73,7 +82,11 @@ def plain(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
 
 
 def dagger(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
+    """One seq2seq-dagger run per training seed (collection only: `--final-steps 0`), then its dataset
+    trained exactly like a plain point (same steps, seed and code: `trained`), so that the two differ only
+    in their data; the run's last fine-tuned checkpoint is evaluated too ("dagger (last fine-tune)")."""
     rows = []
+    v = VARIANTS["Seq2Seq"]
     for seed in TRAIN_SEEDS[: args.dagger_seeds]:
         run = out / "dagger" / f"seed{seed}"
         state = run / "output" / "dagger_state.json"
@@ -82,15 +95,21 @@ def dagger(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
             cmd = [sys.executable, "-m", "lerobot_seq2seq.scripts.dagger", "--env", args.env,
                    "--root", str(run / "data"), "--output-dir", str(run / "output"),
                    "--max-demos", str(args.max_demos), "--finetune-steps", str(args.finetune_steps),
-                   "--initial-steps", str(args.steps), f"--seed={seed}", "--no-progress", "--no-validate",
-                   *(["--resume"] if state.is_file() else [])]  # fmt: skip
+                   "--initial-steps", str(args.steps), "--final-steps", "0", f"--seed={seed}",
+                   "--no-progress", "--no-validate", *(["--resume"] if state.is_file() else [])]  # fmt: skip
             log(f"DAgger seed {seed}: {' '.join(cmd)}")
             subprocess.run(cmd, check=True)
         st = json.loads(state.read_text())
+        steps = int(st["interaction_steps"])
         res = evaluated(Path(st["checkpoint"]), args.env, run / "eval", args.eval_episodes)
-        r = rate_of(res)
-        rows.append(point("dagger", "Seq2Seq", st["demos"], seed, st["interaction_steps"], r))
-        log(f"DAgger seed {seed}: {st['demos']} demos, {st['interaction_steps']} steps: {r}")
+        rows.append(point("dagger (last fine-tune)", "Seq2Seq", st["demos"], seed, steps, rate_of(res)))
+        scratch = out / "dagger_scratch"
+        ckpt = trained(args.env, v, seed, run / "data", scratch, args.steps)
+        r = rate_of(
+            evaluated(ckpt, args.env, scratch / "evals" / v.folder / f"seed{seed}", args.eval_episodes)
+        )
+        rows.append(point("dagger", "Seq2Seq", st["demos"], seed, steps, r))
+        log(f"DAgger seed {seed}: {st['demos']} demos, {steps} steps: {r} ({rate_of(res)} last fine-tune)")
     return rows
 
 
@@ -107,7 +126,7 @@ def write_curves(out: Path, rows: list[dict[str, Any]]) -> list[Path]:
         groups.setdefault((r["method"], r["variant"]), []).append(r)
     written = []
     for (method, variant), rs in groups.items():
-        if method == "dagger":  # one point per run
+        if method.startswith("dagger"):  # one point per run
             pooled = [[r] for r in sorted(rs, key=lambda r: int(r["interaction_steps"]))]
         else:  # one point per number of demonstrations, the seeds' episodes pooled
             by_n: dict[int, list[dict[str, Any]]] = {}
@@ -121,8 +140,10 @@ def write_curves(out: Path, rows: list[dict[str, Any]]) -> list[Path]:
             )
             steps = round(float(np.mean([int(r["interaction_steps"]) for r in group])))
             points.append(CurvePoint(steps, sr.rate, sr.low, sr.high, sr.n, float("nan")))
-        slug = variant.lower().replace(" ", "_").replace("-", "_")
-        path = out / f"curve_{method}_{slug}.csv"
+        slug = "_".join(
+            f"{method} {variant}".lower().replace("-", " ").replace("(", "").replace(")", "").split()
+        )
+        path = out / f"curve_{slug}.csv"
         with open(path, "w", newline="") as f:
             w = csv.DictWriter(f, fieldnames=CURVE_COLUMNS)
             w.writeheader()
@@ -142,12 +163,16 @@ def plot(path: Path, task: str, rows: list[dict[str, Any]]) -> None:
     for r in rows:
         groups.setdefault((r["method"], r["variant"]), {}).setdefault(int(r["demos"]), []).append(r)
     for (method, variant), by_n in groups.items():
-        label = f"{variant} ({'DAgger' if method == 'dagger' else 'expert demos'})"
-        if method == "dagger":  # one point per seed: its own number of demos and steps
+        label = f"{variant} ({LABELS[method]})"
+        if method.startswith("dagger"):  # one point per seed: its own number of demos and steps
             pts = [r for rs in by_n.values() for r in rs]
             for ax, key in zip(axes, ("demos", "interaction_steps"), strict=True):
                 ax.scatter(
-                    [r[key] for r in pts], [100 * r["rate"] for r in pts], marker="*", s=60, label=label
+                    [r[key] for r in pts],
+                    [100 * r["rate"] for r in pts],
+                    marker="*" if method == "dagger" else "x",
+                    s=60,
+                    label=label,
                 )
             continue
         ns = sorted(by_n)

@@ -98,6 +98,10 @@ class DaggerConfig:
     seed: int = 0
     initial_steps: int = 1500
     finetune_steps: int = 300
+    # After the stop: a policy trained from scratch on the whole collected dataset for this many steps is
+    # the result (None: --initial-steps; 0: the last fine-tuned checkpoint is). The fine-tunes are cheap
+    # enough to collect with, but measured on the door the final retraining is much better (docs/dagger.md).
+    final_steps: int | None = None
     batch_size: int | None = None  # None: the training config's
     config: Path | None = None  # None: configs/<env>_seq2seq.json
     train_args: tuple[str, ...] = ()  # more `--key=value` for every lerobot-train run
@@ -120,6 +124,8 @@ class DaggerConfig:
         ):
             if int(getattr(self, name)) < 1:
                 problems.append(f"--{name.replace('_', '-')} {getattr(self, name)}, expected >= 1")
+        if self.final_steps is not None and self.final_steps < 0:
+            problems.append(f"--final-steps {self.final_steps}, expected >= 0 (0: no final retraining)")
         if self.max_demos <= self.initial_explorations:
             problems.append(
                 f"--max-demos {self.max_demos}, expected more than --initial-explorations "
@@ -141,6 +147,9 @@ class DaggerConfig:
             )
         if problems:
             raise DaggerError("invalid settings: " + "; ".join(problems))
+
+    def final_training_steps(self) -> int:
+        return self.initial_steps if self.final_steps is None else self.final_steps
 
     def initial_attempts(self) -> int:
         """Expert attempts allowed for the initial demos (failures are skipped, as `record` skips them)."""
@@ -168,7 +177,11 @@ class DaggerState:
     policy_successes: int = 0
     interaction_steps: int = 0
     trained_demos: int = 0  # the number of demos the latest checkpoint was trained on (0: none yet)
-    checkpoint: str | None = None  # the latest checkpoint's pretrained_model folder
+    checkpoint: str | None = (
+        None  # the latest checkpoint's pretrained_model folder (the final one at the end)
+    )
+    collection_checkpoint: str | None = None  # with a final retraining: the last checkpoint that collected
+    final: bool = False  # the final retraining is done
     stop_reason: str = ""
     log: list[dict[str, Any]] = field(default_factory=list)  # one row per iteration (dagger_log.csv)
 
@@ -452,6 +465,7 @@ def _prepare(cfg: DaggerConfig) -> DaggerState:
         )
     if data.demos == on_file.demos:  # training may have gone further than the last dataset checkpoint
         data.trained_demos, data.checkpoint = on_file.trained_demos, on_file.checkpoint
+        data.collection_checkpoint, data.final = on_file.collection_checkpoint, on_file.final
     return data
 
 
@@ -589,6 +603,21 @@ class Dagger:
         s.trained_demos, s.checkpoint = s.demos, str(ckpt)
         self._save_state_file()
 
+    def train_final(self) -> None:
+        """After the stop: a policy trained from scratch on the whole dataset (config.final_steps) replaces
+        the last fine-tuned one as the run's result; that one stays `collection_checkpoint`."""
+        s, cfg = self.state, self.cfg
+        out = cfg.output_dir / "train" / "final"
+        if out.exists():  # an interrupted final training: redo it
+            shutil.rmtree(out)
+        steps = cfg.final_training_steps()
+        self._say(f"final training from scratch on all {s.demos} demos for {steps} steps -> {out}")
+        ckpt = self.trainer(out, steps, None, 2_000_000 + 1000 * cfg.seed + s.demos)
+        s.collection_checkpoint, s.checkpoint, s.final = s.checkpoint, str(ckpt), True
+        s.trained_demos = s.demos
+        self._save_state_file()
+        self._say(f"final checkpoint {s.checkpoint} (collected with {s.collection_checkpoint})")
+
     def _learner_for(self, checkpoint: str) -> Learner:
         if self._learner is None or self._learner[0] != checkpoint:
             self._learner = (checkpoint, self.make_learner(Path(checkpoint)))
@@ -686,6 +715,8 @@ class Dagger:
                 self.iterate(task_env)
         finally:
             env.close()
+        if cfg.final_training_steps() > 0 and not s.final:
+            self.train_final()
         return s
 
 
@@ -719,6 +750,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0, help="first pose seed (seed, seed+1, ... as record)")
     p.add_argument("--initial-steps", type=int, default=1500, help="lerobot-train steps of the first policy")
     p.add_argument("--finetune-steps", type=int, default=300, help="lerobot-train steps per fine-tune")
+    p.add_argument(
+        "--final-steps",
+        type=int,
+        default=None,
+        help="after the stop, train from scratch on all the demos for this many steps: the result "
+        "(default: --initial-steps; 0: keep the last fine-tuned checkpoint)",
+    )
     p.add_argument("--batch-size", type=int, default=None, help="override the config's batch size")
     p.add_argument("--config", type=Path, default=None, help="training config (configs/<env>_seq2seq.json)")
     p.add_argument("--rolling-window", type=int, default=10, help="iterations in the rolling success rate")
@@ -749,6 +787,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             seed=args.seed,
             initial_steps=args.initial_steps,
             finetune_steps=args.finetune_steps,
+            final_steps=args.final_steps,
             batch_size=args.batch_size,
             config=args.config,
             train_args=tuple(train_args),

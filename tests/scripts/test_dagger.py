@@ -102,7 +102,7 @@ class FakeTrainer:
 def config(tmp: Path, **kw: Any) -> dg.DaggerConfig:
     base = dict(
         env="door_open", root=tmp / "data", output_dir=tmp / "out", initial_explorations=2, max_demos=10,
-        stop_after=2, seed=0, initial_steps=7, finetune_steps=3, progress=False,
+        stop_after=2, seed=0, initial_steps=7, finetune_steps=3, final_steps=0, progress=False,
     )  # fmt: skip
     base.update(kw)
     return dg.DaggerConfig(**base)
@@ -335,6 +335,35 @@ def test_a_teleoperated_person_is_an_expert(tmp_path):
 # ── the real thing, tiny: lerobot-train, the Seq2Seq checkpoint, the oracle correcting it ─────────────────
 
 
+@pytest.mark.parametrize("stop", ["streak", "max demos"])
+def test_the_result_is_a_policy_trained_from_scratch_on_every_demo(tmp_path, stop):
+    kw = {"final_steps": 11} if stop == "streak" else {"final_steps": 11, "max_demos": 4, "stop_after": 5}
+    trainer = FakeTrainer()
+    state = dg.run_dagger(config(tmp_path, **kw), trainer=trainer, make_learner=learners())
+    fine_tunes = ["demos_002", "demos_003", "demos_004"]
+    assert [c[0] for c in trainer.calls] == [*fine_tunes, "final"]
+    assert trainer.calls[-1] == ("final", 11, None)  # from scratch, on the whole dataset
+    assert state.final and Path(state.checkpoint).parts[-4] == "final"
+    assert trained_on(Path(state.collection_checkpoint)) == 4  # the last policy that collected
+    saved = json.loads((tmp_path / "out" / dg.STATE_FILE).read_text())
+    assert saved["checkpoint"] == state.checkpoint and saved["final"] is True
+
+
+def test_resume_after_a_kill_during_the_final_training_redoes_only_it(tmp_path):
+    with pytest.raises(KilledError):
+        dg.run_dagger(
+            config(tmp_path, final_steps=11), trainer=FakeTrainer(kill_at=4), make_learner=learners()
+        )
+    again = FakeTrainer()
+    state = dg.run_dagger(
+        config(tmp_path, final_steps=11, resume=True), trainer=again, make_learner=learners()
+    )
+    assert again.calls == [("final", 11, None)] and state.final and state.demos == 5
+    done = FakeTrainer()
+    dg.run_dagger(config(tmp_path, final_steps=11, resume=True), trainer=done, make_learner=learners())
+    assert done.calls == []  # a finished run resumed again trains nothing
+
+
 def test_a_tiny_real_run_through_lerobot_train(tmp_path, capsys):
     root, out = tmp_path / "data", tmp_path / "out"
     args = [
@@ -358,7 +387,12 @@ def test_a_tiny_real_run_through_lerobot_train(tmp_path, capsys):
     assert validate(root).ok
     state = json.loads((out / dg.STATE_FILE).read_text())
     assert state["trained_demos"] == 3 and state["iteration"] == 1
-    ckpt = Path(state["checkpoint"])
+    # the result: trained from scratch on the 3 demos for --initial-steps (the default --final-steps)
+    final = Path(state["checkpoint"])
+    assert state["final"] and final.parts[-4] == "final" and (final / "model.safetensors").is_file()
+    final_cfg = json.loads((final / "train_config.json").read_text())
+    assert final_cfg["policy"]["pretrained_path"] is None and final_cfg["steps"] == 4
+    ckpt = Path(state["collection_checkpoint"])
     assert (ckpt / "model.safetensors").is_file()
     train_cfg = json.loads((ckpt / "train_config.json").read_text())
     assert Path(train_cfg["dataset"]["root"]) == root.absolute()
