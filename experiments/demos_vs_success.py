@@ -185,8 +185,12 @@ def plot(path: Path, task: str, rows: list[dict[str, Any]]) -> None:
             ax.fill_between(x, lo, hi, alpha=0.2, color=line.get_color())
     axes[0].set_xlabel("demonstrations")
     axes[1].set_xlabel("environment interaction steps to collect them")
+    demo_counts = sorted({int(r["demos"]) for r in rows})
     for ax in axes:
         ax.set_xscale("log")
+    axes[0].set_xticks(demo_counts, [str(n) for n in demo_counts])
+    axes[0].minorticks_off()
+    for ax in axes:
         ax.set_ylabel("success (%)")
         ax.set_ylim(0, 105)
     axes[0].legend(fontsize=7, loc="lower right")
