@@ -256,7 +256,8 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
             self.bank_start.copy_(torch.from_numpy(kept.bank_start))
         if dataset_meta is not None:
             # The normaliser is affine per channel (mean/std, min/max or identity): two points give it.
-            ends = state_standardizer(config, stats)(torch.stack([torch.zeros(18), torch.ones(18)]))  # (2, O)
+            unit = torch.stack([torch.zeros(schema.STATE_DIM), torch.ones(schema.STATE_DIM)])  # (2, O)
+            ends = state_standardizer(config, stats)(unit)  # (2, O)
             self.state_scale.copy_(1.0 / (ends[1] - ends[0]))
             self.state_loc.copy_(-ends[0] * self.state_scale)
             # The preprocessor follows this dataset's statistics even when a checkpoint is fine-tuned on it
