@@ -101,15 +101,15 @@ def dagger(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
             subprocess.run(cmd, check=True)
         st = json.loads(state.read_text())
         steps = int(st["interaction_steps"])
-        res = evaluated(Path(st["checkpoint"]), args.env, run / "eval", args.eval_episodes)
-        rows.append(point("dagger (last fine-tune)", "Seq2Seq", st["demos"], seed, steps, rate_of(res)))
+        last = rate_of(evaluated(Path(st["checkpoint"]), args.env, run / "eval", args.eval_episodes))
+        rows.append(point("dagger (last fine-tune)", "Seq2Seq", st["demos"], seed, steps, last))
         scratch = out / "dagger_scratch"
         ckpt = trained(args.env, v, seed, run / "data", scratch, args.steps)
         r = rate_of(
             evaluated(ckpt, args.env, scratch / "evals" / v.folder / f"seed{seed}", args.eval_episodes)
         )
         rows.append(point("dagger", "Seq2Seq", st["demos"], seed, steps, r))
-        log(f"DAgger seed {seed}: {st['demos']} demos, {steps} steps: {r} ({rate_of(res)} last fine-tune)")
+        log(f"DAgger seed {seed}: {st['demos']} demos, {steps} steps: {r} ({last} last fine-tune)")
     return rows
 
 

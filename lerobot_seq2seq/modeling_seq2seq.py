@@ -392,6 +392,10 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
         _, _, start = self.exploration_bank()
         return bool(torch.isfinite(start).all()) and bool(torch.isfinite(self.state_scale).all())
 
+    def _physical(self, obs: Tensor) -> Tensor:
+        """Standardised observations (B, O) back in physical units (N, N m, m, rad, m/s, rad/s)."""
+        return obs * self.state_scale.to(obs.device) + self.state_loc.to(obs.device)
+
     def _start(self, B: int, obs: Tensor) -> dict[str, Any]:
         if self.config.exploration_bank_size == 0:
             raise RuntimeError(
@@ -402,7 +406,7 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
         choice = torch.randint(0, len(bank_lengths), (B,), generator=self._generator)
         cfg, A, device = self.config, schema.ACTION_DIM, obs.device
         homing = cfg.homing and self.can_home()
-        raw = obs * self.state_scale.to(device) + self.state_loc.to(device)  # (B, O) physical
+        raw = self._physical(obs)  # (B, O)
         return {
             "step": 0,
             "choice": choice.to(device),  # (B,)
@@ -426,7 +430,7 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
         that starts there is not homed) or run out of max_homing_steps."""
         cfg, device = self.config, obs.device
         homing = s["explore_from"] > k  # (B,)
-        raw = obs * self.state_scale.to(device) + self.state_loc.to(device)  # (B, O) physical
+        raw = self._physical(obs)  # (B, O)
         err = raw[:, schema.POSE_SLICE] - s["home"]  # (B, 6)
         vel = raw[:, schema.VELOCITY_SLICE]  # (B, 6)
         (tol_p, tol_r), (tol_v, tol_w) = cfg.homing_tolerance, cfg.homing_speed_tolerance

@@ -177,9 +177,8 @@ class DaggerState:
     policy_successes: int = 0
     interaction_steps: int = 0
     trained_demos: int = 0  # the number of demos the latest checkpoint was trained on (0: none yet)
-    checkpoint: str | None = (
-        None  # the latest checkpoint's pretrained_model folder (the final one at the end)
-    )
+    # the latest checkpoint's pretrained_model folder (the final retraining's at the end)
+    checkpoint: str | None = None
     collection_checkpoint: str | None = None  # with a final retraining: the last checkpoint that collected
     final: bool = False  # the final retraining is done
     stop_reason: str = ""
