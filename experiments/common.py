@@ -81,6 +81,14 @@ VARIANTS: dict[str, Variant] = {
             ("--policy.wrench_reference=start", "--policy.augment_wrench_noise=[0.3,0.01]"),
             "seq2seq_start_noise",
         ),
+        # the start reference as the mean of the first 5 readings (before any touch): a bias still cancels
+        # exactly, the readings' white noise leaves an offset sqrt(5) smaller than one reading's
+        Variant(
+            "Seq2Seq (wrench from a 5-reading start)",
+            "seq2seq",
+            ("--policy.wrench_reference=start", "--policy.wrench_reference_frames=5"),
+            "seq2seq_start5",
+        ),
     )
 }
 TABLE_VARIANTS = ("Seq2Seq", "Seq2Seq-Oracle", "Seq2Seq-Oracle (every z_t)", "Seq2Seq-LSTM", "BC-LSTM")

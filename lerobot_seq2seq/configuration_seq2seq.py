@@ -106,6 +106,12 @@ class Seq2SeqConfig(PreTrainedConfig):
             exploration, the way a real F/T sensor is re-zeroed before a task, so that a constant sensor bias
             cancels exactly (the encoder sees the wrench relative to its start; sim_envs.randomization
             "bias").
+        wrench_reference_frames: k, the number of first exploration readings whose mean is the "start"
+            reference (causal: step t < k uses the mean of readings 0..t). One reading (k = 1) turns that
+            reading's white noise into an offset of the whole exploration (measured: -4 points under the
+            `noise` factor on the door); the mean of k readings divides it by sqrt(k). They must be taken
+            before the first touch: the earliest contact in the recorded demonstrations is at step 9
+            (door) and 10 (snap-on), so k <= 5 leaves margin. Ignored with "absolute".
         augment_wrench_bias, augment_wrench_noise: training-time augmentation of the exploration wrench,
             (force N, torque N m): a constant offset per sample drawn N(0, sigma) per axis, and white noise
             N(0, sigma) per step and axis, in physical units (converted with the wrench's standardisation
@@ -166,6 +172,7 @@ class Seq2SeqConfig(PreTrainedConfig):
     oracle_weight: float = 0.0
     oracle_all_steps: bool = False
     wrench_reference: str = "absolute"
+    wrench_reference_frames: int = 1
     augment_wrench_bias: list[float] = field(default_factory=lambda: [0.0, 0.0])
     augment_wrench_noise: list[float] = field(default_factory=lambda: [0.0, 0.0])
     observation_latency_steps: int = 0
@@ -225,6 +232,13 @@ class Seq2SeqConfig(PreTrainedConfig):
             "wrench_reference",
             self.wrench_reference,
             f"one of {WRENCH_REFERENCES}",
+        )
+        _require(
+            isinstance(self.wrench_reference_frames, int)
+            and 1 <= self.wrench_reference_frames <= self.max_exploration_steps,
+            "wrench_reference_frames",
+            self.wrench_reference_frames,
+            f"an integer in [1, max_exploration_steps={self.max_exploration_steps}]",
         )
         for name in ("augment_wrench_bias", "augment_wrench_noise"):
             value = getattr(self, name)

@@ -83,10 +83,20 @@ class Seq2Seq(nn.Module):
     def encode(self, obs: Tensor, act: Tensor) -> Tensor:
         """Online beliefs z_1..z_T (B, T, Z) of exploration (o_t, a_t), obs standardised, act physical."""
         if self.config.wrench_reference == "start":  # see Seq2SeqConfig.wrench_reference
-            w = obs[..., schema.WRENCH_SLICE] - obs[:, :1, schema.WRENCH_SLICE]  # (B, T, 6) from the start
+            w = obs[..., schema.WRENCH_SLICE]  # (B, T, 6)
+            w = w - self.start_reference(w, self.config.wrench_reference_frames)  # (B, T, 6) from the start
             obs = torch.cat([w, obs[..., schema.WRENCH_DIM :]], dim=-1)  # (B, T, O)
         tokens = torch.cat([obs, act / self.action_scale], dim=-1)  # (B, T, O + A)
         return self.encoder(tokens)  # (B, T, Z)
+
+    @staticmethod
+    def start_reference(w: Tensor, k: int) -> Tensor:
+        """The wrench's start reference at each step, causally: the mean of readings 0..min(t, k-1).
+        (B, T, 6) -> (B, T, 6). Valid steps never see padding (a step t < k averages steps <= t only)."""
+        head = w[:, :k]  # (B, k', 6), k' = min(k, T)
+        count = torch.arange(1, head.shape[1] + 1, device=w.device, dtype=w.dtype).view(1, -1, 1)
+        ref = head.cumsum(dim=1) / count  # (B, k', 6) running mean
+        return torch.cat([ref, ref[:, -1:].expand(-1, w.shape[1] - ref.shape[1], -1)], dim=1)  # (B, T, 6)
 
     def augment(self, obs: Tensor) -> Tensor:
         """Training-time wrench augmentation of exploration observations (B, T, O), standardised: a bias per
@@ -193,8 +203,8 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
     card_fields = (
         "backbone", "latent_dim", "dim_model", "n_heads", "n_encoder_layers", "n_decoder_layers",
         "n_components", "max_exploration_steps", "max_skill_steps", "oracle_weight", "oracle_all_steps",
-        "wrench_reference", "augment_wrench_bias", "augment_wrench_noise", "plan_sampling",
-        "exploration_bank_size",
+        "wrench_reference", "wrench_reference_frames", "augment_wrench_bias", "augment_wrench_noise",
+        "plan_sampling", "exploration_bank_size",
     )  # fmt: skip
     bank_actions: Tensor
     bank_lengths: Tensor

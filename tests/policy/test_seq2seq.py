@@ -67,8 +67,8 @@ def test_wrench_reference_start_cancels_a_constant_sensor_bias(synthetic_root):
     torch.manual_seed(0)
     batch_idx = [0, 5, 17]
     beliefs = {}
-    for ref in ("start", "absolute"):
-        cfg = small_config(wrench_reference=ref)
+    for ref, k in (("start", 1), ("start", 5), ("absolute", 1)):
+        cfg = small_config(wrench_reference=ref, wrench_reference_frames=k)
         policy, pre, _ = build(cfg, synthetic_root)
         policy.eval()
         ep = policy._episodes(pre(batch_of(training_dataset(cfg, synthetic_root), batch_idx)))
@@ -76,9 +76,34 @@ def test_wrench_reference_start_cancels_a_constant_sensor_bias(synthetic_root):
         offset[:6] = torch.tensor([2.0, -1.0, 0.5, 0.3, 0.0, -0.2])  # standardised units
         z = policy.model.encode(ep.explore_obs, ep.explore_act)
         z_biased = policy.model.encode(ep.explore_obs + offset, ep.explore_act)
-        beliefs[ref] = (z, z_biased)
-    torch.testing.assert_close(*beliefs["start"], atol=1e-5, rtol=0)
-    assert (beliefs["absolute"][0] - beliefs["absolute"][1]).abs().max() > 1e-3
+        beliefs[ref, k] = (z, z_biased)
+    torch.testing.assert_close(*beliefs["start", 1], atol=1e-5, rtol=0)
+    torch.testing.assert_close(*beliefs["start", 5], atol=1e-5, rtol=0)
+    assert (beliefs["absolute", 1][0] - beliefs["absolute", 1][1]).abs().max() > 1e-3
+    assert (beliefs["start", 1][0] - beliefs["start", 5][0]).abs().max() > 1e-3  # k is used
+
+
+def test_the_start_reference_is_a_causal_running_mean_of_the_first_k_readings():
+    from lerobot_seq2seq.modeling_seq2seq import Seq2Seq
+
+    torch.manual_seed(0)
+    w = torch.randn(3, 12, 6)  # (B, T, 6)
+    ref = Seq2Seq.start_reference(w, 4)
+    assert ref.shape == w.shape
+    for t in range(12):
+        want = w[:, : min(t, 3) + 1].mean(dim=1)  # readings 0..min(t, k-1)
+        torch.testing.assert_close(ref[:, t], want)
+    torch.testing.assert_close(Seq2Seq.start_reference(w, 1), w[:, :1].expand(-1, 12, -1))
+    torch.testing.assert_close(Seq2Seq.start_reference(w[:, :2], 4), Seq2Seq.start_reference(w, 4)[:, :2])
+    # causal: a change after step t moves no reference at or before t
+    w2 = w.clone()
+    w2[:, 2:] += 5.0
+    torch.testing.assert_close(Seq2Seq.start_reference(w2, 4)[:, :2], ref[:, :2])
+    # white noise: the offset the reference leaves has variance sigma^2 / k
+    noise = torch.randn(20000, 8, 6)
+    for k in (1, 5):
+        left = Seq2Seq.start_reference(noise, k)[:, -1]  # (N, 6)
+        assert float(left.std()) == pytest.approx(k**-0.5, rel=0.05)
 
 
 def test_wrench_augmentation_is_a_per_sample_bias_plus_noise_in_physical_units(synthetic_root):
@@ -378,6 +403,10 @@ def test_save_load_round_trip_gives_identical_actions(tmp_path, synthetic_root, 
         ({"oracle_weight": 1.0, "latent_dim": 8}, "Seq2SeqConfig.latent_dim=8 is invalid: expected 3"),
         ({"oracle_all_steps": True}, "Seq2SeqConfig.oracle_all_steps=True is invalid: expected false unless"),
         ({"wrench_reference": "mean"}, "Seq2SeqConfig.wrench_reference='mean' is invalid: expected one of"),
+        (
+            {"wrench_reference_frames": 0},
+            "Seq2SeqConfig.wrench_reference_frames=0 is invalid: expected an integer in [1, max_exploration",
+        ),
         ({"augment_wrench_bias": [1.0]}, "Seq2SeqConfig.augment_wrench_bias=[1.0] is invalid: expected two"),
         ({"max_action_step": [0.1]}, "Seq2SeqConfig.max_action_step=[0.1] is invalid: expected 6 positive"),
         ({"anchor_frames": 4}, "Seq2SeqConfig.anchor_frames=4 is invalid: expected 0 (the window data path"),
