@@ -185,6 +185,20 @@ def evaluated(
     )
 
 
+def train_and_evaluate(
+    task: str, variant: Variant, data: Path, out: Path, steps: int, eval_episodes: int, n_seeds: int
+) -> list[dict[str, Any]]:
+    """`variant` trained on `data` for each of the first `n_seeds` training seeds (runs/<folder>/seed<S>
+    under `out`) and each checkpoint evaluated (evals/<folder>/seed<S>): the eval results, in seed order."""
+    results = []
+    for seed in TRAIN_SEEDS[:n_seeds]:
+        ckpt = trained(task, variant, seed, data, out, steps)
+        res = evaluated(ckpt, task, out / "evals" / variant.folder / f"seed{seed}", eval_episodes)
+        log(f"{variant.name} on {data.name}, seed {seed}: {res['summary']['summary']}")
+        results.append(res)
+    return results
+
+
 @dataclass
 class SeedSummary:
     """A learned result over training seeds: each seed's success, the mean and the spread."""

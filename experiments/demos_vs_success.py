@@ -38,7 +38,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import TRAIN_SEEDS, VARIANTS, dataset, evaluated, log, rate_of, trained
+from common import TRAIN_SEEDS, VARIANTS, dataset, evaluated, log, rate_of, train_and_evaluate, trained
 
 COLUMNS = ("method", "variant", "demos", "train_seed", "interaction_steps", "successes", "episodes",
            "rate", "ci95_low", "ci95_high")  # fmt: skip
@@ -68,16 +68,11 @@ def plain(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
     for n in args.demos:
         data = dataset(args.env, n, out)
         for name in variants:
-            v = VARIANTS[name]
-            for seed in TRAIN_SEEDS[: args.seeds]:
-                run_out = out / f"n{n}"
-                ckpt = trained(args.env, v, seed, data, run_out, args.steps)
-                res = evaluated(
-                    ckpt, args.env, run_out / "evals" / v.folder / f"seed{seed}", args.eval_episodes
-                )
-                r = rate_of(res)
-                rows.append(point("plain", name, n, seed, episode_steps(data), r))
-                log(f"plain {name} n={n} seed {seed}: {r}")
+            results = train_and_evaluate(
+                args.env, VARIANTS[name], data, out / f"n{n}", args.steps, args.eval_episodes, args.seeds
+            )
+            for seed, res in zip(TRAIN_SEEDS, results, strict=False):
+                rows.append(point("plain", name, n, seed, episode_steps(data), rate_of(res)))
     return rows
 
 

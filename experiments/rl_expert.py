@@ -26,7 +26,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import TRAIN_SEEDS, VARIANTS, SeedSummary, evaluated, log, rate_of, trained
+from common import TRAIN_SEEDS, VARIANTS, SeedSummary, evaluated, log, rate_of, train_and_evaluate
 
 ROWS = ("Seq2Seq", "Seq2Seq-Oracle")
 
@@ -94,12 +94,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     }
     for name in ROWS:
         variant = VARIANTS[name]
-        for seed in TRAIN_SEEDS[: args.seeds]:
-            ckpt = trained(spec.name, variant, seed, data, out, args.steps)
-            res = evaluated(
-                ckpt, spec.name, out / "evals" / variant.folder / f"seed{seed}", args.eval_episodes
-            )
-            log(f"{name} on the RL expert's demos, seed {seed}: {res['summary']['summary']}")
+        train_and_evaluate(spec.name, variant, data, out, args.steps, args.eval_episodes, args.seeds)
         result["rows"][name] = {
             "rl": seeds_of(out, variant, args.seeds),
             "scripted": seeds_of(scripted, variant, args.seeds),

@@ -30,9 +30,8 @@ from common import (
     SeedSummary,
     dataset,
     evaluated,
-    log,
     rate_of,
-    trained,
+    train_and_evaluate,
 )
 
 
@@ -52,13 +51,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         list(TABLE_VARIANTS) if args.variants == "table" else [v.strip() for v in args.variants.split(",")]
     )
     for name in names:
-        variant = VARIANTS[name]
-        for seed in TRAIN_SEEDS[: args.seeds]:
-            ckpt = trained(spec.name, variant, seed, data, out, args.steps)
-            res = evaluated(
-                ckpt, spec.name, out / "evals" / variant.folder / f"seed{seed}", args.eval_episodes
-            )
-            log(f"{name} seed {seed}: {res['summary']['summary']}")
+        train_and_evaluate(spec.name, VARIANTS[name], data, out, args.steps, args.eval_episodes, args.seeds)
     # The table holds every variant evaluated in this folder so far (this run's and earlier runs'), in order.
     for name, variant in VARIANTS.items():
         row = learned_row(out, variant, args.seeds)
