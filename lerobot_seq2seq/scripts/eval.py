@@ -190,6 +190,7 @@ class LeRobotPolicy:
                 "(.../checkpoints/<step>/pretrained_model) or 'expert'"
             )
         cfg = PreTrainedConfig.from_pretrained(str(path))
+        self.overrides: dict[str, Any] = dict(overrides or {})  # the run-time settings it was built with
         if overrides:
             cfg = override_config(cfg, overrides)
         cfg.pretrained_path = path
@@ -561,6 +562,13 @@ def evaluate(cfg: EvalConfig, policy: BatchPolicy | None = None) -> dict[str, An
             )
         elif cfg.policy_overrides and not isinstance(policy, LeRobotPolicy):
             raise EvalError(f"--policy.set applies to a LeRobot checkpoint, not to {type(policy).__name__}")
+        elif isinstance(policy, LeRobotPolicy) and policy.overrides != dict(cfg.policy_overrides):
+            # the settings are applied when a checkpoint is loaded: a policy built by the caller has its own
+            raise EvalError(
+                f"policy_overrides {dict(cfg.policy_overrides)} but the LeRobotPolicy passed was built with "
+                f"{policy.overrides}: build it with LeRobotPolicy(path, env, device, overrides) to match, or "
+                "pass no policy and let evaluate load it"
+            )
         card_folder = Path(cfg.policy_path) if isinstance(policy, LeRobotPolicy) and cfg.update_card else None
         if cfg.zero_wrench:
             policy = ZeroWrench(policy)

@@ -413,6 +413,15 @@ def test_policy_set_reaches_the_policy_and_the_record(seq2seq_ckpt: Path, tmp_pa
     )
     assert e.settings() != plain.settings()  # a result with the setting does not replace one without it
     assert "latency; policy observation_latency_steps=1" in model_card.evaluation_section([e])
+    # a caller-built policy is used as built: its settings must be the config's (else the record would lie)
+    with pytest.raises(ev.EvalError, match=r"policy_overrides \{'observation_latency_steps': 1\} but the "):
+        ev.evaluate(cfg, policy=ev.LeRobotPolicy(seq2seq_ckpt, "door_open"))
+    matching = ev.LeRobotPolicy(seq2seq_ckpt, "door_open", overrides={"observation_latency_steps": 1})
+    again = ev.evaluate(cfg, policy=matching)
+    assert [e["success"] for e in again["episodes"]] == [e["success"] for e in out["episodes"]]
+    assert [e["mean_contact_force"] for e in again["episodes"]] == [
+        e["mean_contact_force"] for e in out["episodes"]
+    ]
 
 
 def test_policy_set_refuses_what_the_config_does_not_take(
