@@ -41,36 +41,64 @@ class Variant:
         return self.slug or self.config
 
 
+def sensor_zero(**fields: Any) -> tuple[str, ...]:
+    """lerobot-train flags that pin every sensor-zero field of Seq2SeqConfig: the values it had before 0.3
+    (configuration_seq2seq.LEGACY_DEFAULTS: the absolute wrench, no augmentation), updated with `fields`.
+    Variants measured before the defaults changed pin them, so that their runs on disk stay what they were
+    trained as and a rerun trains the same thing."""
+    from lerobot_seq2seq.configuration_seq2seq import LEGACY_DEFAULTS
+
+    values = {**LEGACY_DEFAULTS, **fields}
+    return tuple(f"--policy.{k}={str(v).replace(' ', '')}" for k, v in values.items())
+
+
+ABSOLUTE = sensor_zero()  # the absolute wrench, no augmentation: Seq2SeqConfig's defaults before 0.3
+
 VARIANTS: dict[str, Variant] = {
     v.name: v
     for v in (
-        Variant("Seq2Seq", "seq2seq"),
-        Variant("Seq2Seq-Oracle", "seq2seq_oracle"),
+        # the defaults (0.3: the wrench from a 5-reading start, noise augmentation)
+        Variant("Seq2Seq", "seq2seq", (), "seq2seq_start5_noise"),
+        Variant("Seq2Seq-Oracle", "seq2seq_oracle", (), "seq2seq_oracle_start5_noise"),
         Variant(
-            "Seq2Seq-Oracle (every z_t)", "seq2seq_oracle", ("--policy.oracle_all_steps=true",), "oracle_all"
+            "Seq2Seq-Oracle (every z_t)",
+            "seq2seq_oracle",
+            ("--policy.oracle_all_steps=true",),
+            "oracle_all_start5_noise",
         ),
-        Variant("Seq2Seq-LSTM", "seq2seq_lstm"),
+        Variant("Seq2Seq-LSTM", "seq2seq_lstm", (), "seq2seq_lstm_start5_noise"),
+        # the same with the absolute wrench (the defaults before 0.3; Table I, the sweeps and the ablations
+        # of docs/results.md were measured with these)
+        Variant("Seq2Seq (absolute wrench)", "seq2seq", ABSOLUTE, "seq2seq"),
+        Variant("Seq2Seq-Oracle (absolute wrench)", "seq2seq_oracle", ABSOLUTE, "seq2seq_oracle"),
+        Variant(
+            "Seq2Seq-Oracle (every z_t, absolute wrench)",
+            "seq2seq_oracle",
+            (*ABSOLUTE, "--policy.oracle_all_steps=true"),
+            "oracle_all",
+        ),
+        Variant("Seq2Seq-LSTM (absolute wrench)", "seq2seq_lstm", ABSOLUTE, "seq2seq_lstm"),
         # BC-LSTM: its config has no learning-rate schedule; its own 3,000 steps (as docs/results.md had it)
         Variant("BC-LSTM", "bc_lstm", steps=3000, scheduler=False),
         # LeRobot's own policies on observation.state only (configs/<task>_{act,diffusion}.json): their step
         # counts give each at least Seq2Seq's wall-clock budget (docs/results.md)
         Variant("ACT (LeRobot)", "act", steps=1500, scheduler=False),
         Variant("Diffusion (LeRobot)", "diffusion", steps=1000, scheduler=False),
-        # robustness (issue: sensor zero): the wrench relative to its first reading; bias + noise augmentation
+        # the sensor-zero options measured on the way to the 0.3 defaults (issue: robustness)
         Variant(
-            "Seq2Seq (wrench from start)", "seq2seq", ("--policy.wrench_reference=start",), "seq2seq_start"
+            "Seq2Seq (wrench from start)", "seq2seq", sensor_zero(wrench_reference="start"), "seq2seq_start"
         ),
         # demonstrations recorded under randomization "start": up to 31 exploration and 42 skill steps
         Variant(
             "Seq2Seq (longer episodes)",
             "seq2seq",
-            ("--policy.max_exploration_steps=32", "--policy.max_skill_steps=48"),
+            (*ABSOLUTE, "--policy.max_exploration_steps=32", "--policy.max_skill_steps=48"),
             "seq2seq_x32",
         ),
         Variant(
             "Seq2Seq (bias + noise augmentation)",
             "seq2seq",
-            ("--policy.augment_wrench_bias=[1.5,0.03]", "--policy.augment_wrench_noise=[0.3,0.01]"),
+            (*sensor_zero(augment_wrench_noise=[0.3, 0.01]), "--policy.augment_wrench_bias=[1.5,0.03]"),
             "seq2seq_augment",
         ),
         # the start reference cancels a bias exactly but makes the first reading's noise an offset of the
@@ -78,7 +106,7 @@ VARIANTS: dict[str, Variant] = {
         Variant(
             "Seq2Seq (wrench from start + noise augmentation)",
             "seq2seq",
-            ("--policy.wrench_reference=start", "--policy.augment_wrench_noise=[0.3,0.01]"),
+            sensor_zero(wrench_reference="start", augment_wrench_noise=[0.3, 0.01]),
             "seq2seq_start_noise",
         ),
         # the start reference as the mean of the first 5 readings (before any touch): a bias still cancels
@@ -86,7 +114,7 @@ VARIANTS: dict[str, Variant] = {
         Variant(
             "Seq2Seq (wrench from a 5-reading start)",
             "seq2seq",
-            ("--policy.wrench_reference=start", "--policy.wrench_reference_frames=5"),
+            sensor_zero(wrench_reference="start", wrench_reference_frames=5),
             "seq2seq_start5",
         ),
     )

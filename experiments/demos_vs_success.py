@@ -5,8 +5,9 @@ seeds.
     python experiments/demos_vs_success.py --env door_open --demos 5,10,20,50,100,200 \
         --dagger-seeds 3 --out outputs/exp/door_open/demos
 
-Plain: nested datasets (demonstrations with recording seeds 0..n-1, so each holds the smaller ones), Seq2Seq
-(and with `--oracle` Seq2Seq-Oracle) trained on each for each training seed, evaluated on `--eval-episodes`
+Plain: nested datasets (demonstrations with recording seeds 0..n-1, so each holds the smaller ones), each of
+`--variants` (experiments/common.py; default Seq2Seq) trained on each for each training seed, evaluated on
+`--eval-episodes`
 held-out episodes. Interaction steps of a plain point: the env steps of its n expert episodes. DAgger: one
 `seq2seq-dagger` run per training seed (5 expert demonstrations, then the policy explores, plans, and the
 expert corrects its failed skills, up to `--max-demos`, stopping after 10 consecutive successes), collection
@@ -64,7 +65,7 @@ def episode_steps(root: Path) -> int:
 
 def plain(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
     rows = []
-    variants = ["Seq2Seq", *(["Seq2Seq-Oracle"] if args.oracle else [])]
+    variants = args.variants
     for n in args.demos:
         data = dataset(args.env, n, out)
         for name in variants:
@@ -81,7 +82,7 @@ def dagger(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
     trained exactly like a plain point (same steps, seed and code: `trained`), so that the two differ only
     in their data; the run's last fine-tuned checkpoint is evaluated too ("dagger (last fine-tune)")."""
     rows = []
-    v = VARIANTS["Seq2Seq"]
+    v = VARIANTS[args.variants[0]]  # the DAgger data are trained as the first variant
     for seed in TRAIN_SEEDS[: args.dagger_seeds]:
         run = out / "dagger" / f"seed{seed}"
         state = run / "output" / "dagger_state.json"
@@ -97,13 +98,13 @@ def dagger(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
         st = json.loads(state.read_text())
         steps = int(st["interaction_steps"])
         last = rate_of(evaluated(Path(st["checkpoint"]), args.env, run / "eval", args.eval_episodes))
-        rows.append(point("dagger (last fine-tune)", "Seq2Seq", st["demos"], seed, steps, last))
+        rows.append(point("dagger (last fine-tune)", v.name, st["demos"], seed, steps, last))
         scratch = out / "dagger_scratch"
         ckpt = trained(args.env, v, seed, run / "data", scratch, args.steps)
         r = rate_of(
             evaluated(ckpt, args.env, scratch / "evals" / v.folder / f"seed{seed}", args.eval_episodes)
         )
-        rows.append(point("dagger", "Seq2Seq", st["demos"], seed, steps, r))
+        rows.append(point("dagger", v.name, st["demos"], seed, steps, r))
         log(f"DAgger seed {seed}: {st['demos']} demos, {steps} steps: {r} ({last} last fine-tune)")
     return rows
 
@@ -201,7 +202,11 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--env", default="door_open")
     ap.add_argument("--demos", default="5,10,20,50,100,200", type=lambda s: [int(v) for v in s.split(",")])
-    ap.add_argument("--oracle", action="store_true", help="also Seq2Seq-Oracle on the plain datasets")
+    ap.add_argument(
+        "--variants", default="Seq2Seq", type=lambda s: [v.strip() for v in s.split(",") if v.strip()],
+        help="comma-separated variants of experiments/common.py, e.g. 'Seq2Seq,Seq2Seq-Oracle'; the DAgger "
+        "data are trained as the first",
+    )  # fmt: skip
     ap.add_argument("--steps", type=int, default=1500)
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--dagger-seeds", type=int, default=3, help="DAgger runs (0: none)")
@@ -210,6 +215,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--eval-episodes", type=int, default=200)
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
+    unknown = [v for v in args.variants if v not in VARIANTS]
+    if unknown or not args.variants:
+        ap.error(f"--variants {unknown or args.variants}: expected some of {', '.join(VARIANTS)}")
     args.out.mkdir(parents=True, exist_ok=True)
     rows = plain(args, args.out) + (dagger(args, args.out) if args.dagger_seeds else [])
     with open(args.out / "demos_vs_success.csv", "w", newline="") as f:

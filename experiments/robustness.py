@@ -10,7 +10,9 @@ with `--randomize <cell>`: off, each factor of sim_envs/randomization.py at its 
 `realistic` (all of them). The expert runs the same cells. Writes `robustness.md`, `robustness.json` and
 `robustness.png` into `--out`; resumable (finished cells are skipped). `--policy-set KEY=VALUE` evaluates
 the checkpoints with a run-time setting of their config (e.g. observation_latency_steps=1, the latency the
-robot is known to have).
+robot is known to have); the repeatability test then runs under `--repeat-randomize` (default off: a
+setting for a latency the env does not have is a wrong setting, so pass `--repeat-randomize latency` with
+it).
 """
 
 from __future__ import annotations
@@ -55,6 +57,10 @@ def main(argv: list[str] | None = None) -> int:
         help="a run-time setting of the checkpoints' policy config (seq2seq-eval --policy.set), e.g. "
         "observation_latency_steps=1; repeatable; the expert runs as always",
     )  # fmt: skip
+    ap.add_argument(
+        "--repeat-randomize", default="off", metavar="CELL",
+        help="the randomization of the repeatability episodes (default off)",
+    )  # fmt: skip
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
     from lerobot_seq2seq.scripts.eval import parse_overrides
@@ -73,10 +79,12 @@ def main(argv: list[str] | None = None) -> int:
             )
             table.setdefault(cell, {})[label] = rate_of(res)
     repeat: dict[str, dict[str, Any]] = {}
+    suffix = "" if args.repeat_randomize == "off" else f"_{args.repeat_randomize.replace(',', '+')}"
     for k, pose in enumerate(fixed_poses(args.env)):
         for label, policy in policies.items():
-            res = evaluated(policy, args.env, args.out / label / f"pose{k}", args.repeat_episodes,
-                            hidden_state=pose, **run_time[label])  # fmt: skip
+            where = args.out / label / f"pose{k}{suffix}"
+            res = evaluated(policy, args.env, where, args.repeat_episodes, hidden_state=pose,
+                            randomize=args.repeat_randomize, **run_time[label])  # fmt: skip
             repeat.setdefault(f"pose{k}", {"pose": pose})[label] = rate_of(res)
     write(args, policies, cells, table, repeat)
     return 0
@@ -110,7 +118,9 @@ def write(
         }
     lines += [
         "",
-        f"Repeatability: {args.repeat_episodes} episodes at each fixed pose (x m, y m, yaw rad)",
+        f"Repeatability: {args.repeat_episodes} episodes at each fixed pose (x m, y m, yaw rad); "
+        f"randomization {args.repeat_randomize}"
+        + (f"; checkpoints told {', '.join(args.policy_set)}" if args.policy_set else ""),
         "",
     ]
     lines += ["| pose | expert | " + " | ".join(seeds) + " |", "|---|---|" + "---|" * len(seeds)]

@@ -9,7 +9,9 @@ window (docs/benchmarks.md), and the dataset needs no per-frame copy of its epis
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import copy
+from collections.abc import Collection
+from dataclasses import MISSING, dataclass, field, fields
 from typing import Any
 
 from lerobot.configs.policies import PreTrainedConfig
@@ -22,6 +24,16 @@ from dataset_tools import schema
 
 BACKBONES = ("transformer", "lstm")
 WRENCH_REFERENCES = ("absolute", "start")
+
+# What a checkpoint saved before a field existed, or before its default changed, meant by it: a config.json
+# without the key is read with this value, not with today's default (restore_legacy_defaults; the
+# frozen-output fixtures of tests/fixtures are such checkpoints). The sensor-zero defaults changed in 0.3
+# (docs/results.md, "Robustness": the absolute wrench lost up to 22 points to a 1.5 N sensor bias).
+LEGACY_DEFAULTS: dict[str, Any] = {
+    "wrench_reference": "absolute",
+    "wrench_reference_frames": 1,
+    "augment_wrench_noise": [0.0, 0.0],
+}
 PLAN_SAMPLING = ("mode", "sample")
 
 
@@ -33,6 +45,23 @@ def require(owner: str, ok: bool, field_name: str, value: object, allowed: str) 
 
 def _require(ok: bool, field_name: str, value: object, allowed: str) -> None:
     require("Seq2SeqConfig", ok, field_name, value, allowed)
+
+
+def restore_legacy_defaults(cfg: Any, saved_keys: Collection[str]) -> list[str]:
+    """Give the fields of LEGACY_DEFAULTS that a checkpoint's config.json lacks (`saved_keys`: its keys) the
+    value they had when it was saved, unless the config holds something other than today's default (set
+    on purpose, e.g. on the command line when fine-tuning). Returns the names restored."""
+    defaults = {f.name: f for f in fields(cfg)}
+    restored = []
+    for name, legacy in LEGACY_DEFAULTS.items():
+        if name in saved_keys or name not in defaults:
+            continue
+        f = defaults[name]
+        default = f.default_factory() if f.default_factory is not MISSING else f.default
+        if getattr(cfg, name) == default:
+            setattr(cfg, name, copy.deepcopy(legacy))
+            restored.append(name)
+    return restored
 
 
 def adamw_preset(cfg: Any) -> AdamWConfig:
@@ -101,11 +130,12 @@ class Seq2SeqConfig(PreTrainedConfig):
             becomes the mean of ||z_t - e||^2 over the valid exploration steps; a departure from Eq. 7, an
             option: it asks the estimate to be right as early as the touches allow, the paper's Fig. 8b).
             It needs `observation.hidden_state` in the dataset and latent_dim == 3.
-        wrench_reference: "absolute" reads the wrench as the sensor gives it; "start" subtracts the
-            exploration's first reading (taken at rest, before any touch) from every reading of the
-            exploration, the way a real F/T sensor is re-zeroed before a task, so that a constant sensor bias
-            cancels exactly (the encoder sees the wrench relative to its start; sim_envs.randomization
-            "bias").
+        wrench_reference: "start" (default) subtracts the exploration's start reading (the mean of its first
+            `wrench_reference_frames`, taken before any touch) from every reading of the exploration, the
+            way a real F/T sensor is re-zeroed before a task, so that a constant sensor bias cancels exactly
+            (the encoder sees the wrench relative to its start; sim_envs.randomization "bias");
+            "absolute" reads the wrench as the sensor gives it (the default before 0.3: a 1.5 N bias cost
+            it up to 22 points on the door).
         wrench_reference_frames: k, the number of first exploration readings whose mean is the "start"
             reference (causal: step t < k uses the mean of readings 0..t). One reading (k = 1) turns that
             reading's white noise into an offset of the whole exploration (measured: -4 points under the
@@ -115,7 +145,11 @@ class Seq2SeqConfig(PreTrainedConfig):
         augment_wrench_bias, augment_wrench_noise: training-time augmentation of the exploration wrench,
             (force N, torque N m): a constant offset per sample drawn N(0, sigma) per axis, and white noise
             N(0, sigma) per step and axis, in physical units (converted with the wrench's standardisation
-            scale, fixed at creation). [0, 0] (default) disables each.
+            scale, fixed at creation). [0, 0] disables each. Default: no bias augmentation (the start
+            reference cancels a bias) and white noise of 0.3 N / 0.01 N m, the realistic sensor noise,
+            applied before the reference, so that training sees the noise of the start reading as an offset
+            and learns to ignore it (measured on the door, three seeds: with both defaults every sensor
+            factor stays within 3 points of the expert; docs/results.md).
         observation_latency_steps: L, the known latency of the robot's observations in control steps (a
             run-time setting, not used in training; take it from the sensing pipeline's data sheet or a
             measurement: a ROS pipeline feeding a 10 Hz loop is typically 1). The policy reads the
@@ -171,10 +205,10 @@ class Seq2SeqConfig(PreTrainedConfig):
     min_std: float = 0.05
     oracle_weight: float = 0.0
     oracle_all_steps: bool = False
-    wrench_reference: str = "absolute"
-    wrench_reference_frames: int = 1
+    wrench_reference: str = "start"
+    wrench_reference_frames: int = 5
     augment_wrench_bias: list[float] = field(default_factory=lambda: [0.0, 0.0])
-    augment_wrench_noise: list[float] = field(default_factory=lambda: [0.0, 0.0])
+    augment_wrench_noise: list[float] = field(default_factory=lambda: [0.3, 0.01])
     observation_latency_steps: int = 0
     homing: bool = True
     homing_tolerance: list[float] = field(default_factory=lambda: [0.0005, 0.005])
@@ -234,11 +268,10 @@ class Seq2SeqConfig(PreTrainedConfig):
             f"one of {WRENCH_REFERENCES}",
         )
         _require(
-            isinstance(self.wrench_reference_frames, int)
-            and 1 <= self.wrench_reference_frames <= self.max_exploration_steps,
+            isinstance(self.wrench_reference_frames, int) and self.wrench_reference_frames >= 1,
             "wrench_reference_frames",
             self.wrench_reference_frames,
-            f"an integer in [1, max_exploration_steps={self.max_exploration_steps}]",
+            "an integer >= 1 (an exploration shorter than it is referenced to the mean of all its readings)",
         )
         for name in ("augment_wrench_bias", "augment_wrench_noise"):
             value = getattr(self, name)

@@ -20,6 +20,8 @@ Departures from the paper, all flagged where they happen:
 from __future__ import annotations
 
 import copy
+import json
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -34,12 +36,14 @@ from torch import Tensor, nn
 from dataset_tools import schema
 
 from .backbones import TransformerDecoder, make_backbones
-from .configuration_seq2seq import Seq2SeqConfig, check_state_batch
+from .configuration_seq2seq import Seq2SeqConfig, check_state_batch, restore_legacy_defaults
 from .episodes import EpisodeBatch, EpisodeTable
 from .mdn import MixtureDensityHead, masked_nll, mixture, mode_of_most_likely
 from .model_card import ModelCardMixin
 from .planner import GreedyTransformerPlanner
 from .processor_seq2seq import state_standardizer
+
+logger = logging.getLogger(__name__)
 
 
 class Seq2Seq(nn.Module):
@@ -351,6 +355,33 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
         keep = self._seen.to(self.bank_actions.device)
         return self.bank_actions[keep], self.bank_lengths[keep], self.bank_start[keep]
 
+    @classmethod
+    def from_pretrained(
+        cls, pretrained_name_or_path: str | Path, *, config: Any = None, **kwargs: Any
+    ) -> Any:
+        """PreTrainedPolicy.from_pretrained, after giving the fields a checkpoint's config.json lacks the
+        meaning they had when it was saved (configuration_seq2seq.LEGACY_DEFAULTS: a checkpoint of the
+        absolute-wrench era stays one)."""
+        if config is None:
+            from lerobot.configs.policies import PreTrainedConfig
+
+            hub = ("force_download", "resume_download", "proxies", "token", "cache_dir", "local_files_only",
+                   "revision")  # fmt: skip
+            config = PreTrainedConfig.from_pretrained(
+                pretrained_name_or_path, **{k: kwargs[k] for k in hub if k in kwargs}
+            )
+        saved = _saved_config_keys(pretrained_name_or_path, kwargs)
+        if saved is not None:
+            restored = restore_legacy_defaults(config, saved)
+            if restored:
+                logger.info(
+                    "%s: config.json has no %s; read as saved: %s",
+                    pretrained_name_or_path,
+                    ", ".join(restored),
+                    ", ".join(f"{k}={getattr(config, k)!r}" for k in restored),
+                )
+        return super().from_pretrained(pretrained_name_or_path, config=config, **kwargs)
+
     def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
         """LeRobot's save, with the bank compacted to `exploration_bank()` (config and weights alike), and
         the model card."""
@@ -514,3 +545,20 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
         s["target"] = s["target"] + action  # relative to where the exploration began
         s["step"] = step_k + 1
         return action if home_action is None else action + home_action
+
+
+def _saved_config_keys(path: str | Path, hub_kwargs: dict[str, Any]) -> set[str] | None:
+    """The keys of the config.json a checkpoint was saved with (a local folder, or a Hub repo through
+    huggingface_hub's cache); None when it cannot be read (then nothing is restored)."""
+    local = Path(path) / "config.json"
+    try:
+        if local.is_file():
+            return set(json.loads(local.read_text()))
+        from huggingface_hub import hf_hub_download
+
+        keep = ("force_download", "proxies", "token", "cache_dir", "local_files_only", "revision")
+        found = {k: hub_kwargs[k] for k in keep if k in hub_kwargs}
+        file = hf_hub_download(str(path), "config.json", **found)
+        return set(json.loads(Path(file).read_text()))
+    except (OSError, ValueError):  # the hub's errors are both; LeRobot read the config itself already
+        return None

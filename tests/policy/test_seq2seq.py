@@ -107,7 +107,7 @@ def test_the_start_reference_is_a_causal_running_mean_of_the_first_k_readings():
 
 
 def test_wrench_augmentation_is_a_per_sample_bias_plus_noise_in_physical_units(synthetic_root):
-    cfg = small_config(augment_wrench_bias=[1.5, 0.03])
+    cfg = small_config(augment_wrench_bias=[1.5, 0.03], augment_wrench_noise=[0.0, 0.0])
     policy, _, _ = build(cfg, synthetic_root)
     scale = policy.model.wrench_scale
     assert torch.all(scale > 0) and not torch.all(scale == 1)  # the normaliser's std, fixed at creation
@@ -312,9 +312,13 @@ def test_mixture_head_shapes_and_masked_nll_ignores_padding():
 
 @pytest.mark.parametrize(("backbone", "steps"), [("transformer", 600), ("lstm", 2000)])
 def test_overfits_a_hidden_offset_task(backbone, steps, synthetic_root, synthetic_episodes):
-    """The planned via-points must reproduce the skill that depends on the hidden offset."""
+    """The planned via-points must reproduce the skill that depends on the hidden offset. The synthetic
+    wrench carries the offset from the first reading on (a real exploration starts in free space), so the
+    start reference would remove part of it: this capacity check reads the absolute wrench, unaugmented."""
     torch.manual_seed(0)
-    cfg = small_config(backbone=backbone, n_components=2)
+    cfg = small_config(
+        backbone=backbone, n_components=2, wrench_reference="absolute", augment_wrench_noise=[0.0, 0.0]
+    )
     policy, pre, _ = build(cfg, synthetic_root)
     ds = training_dataset(cfg, synthetic_root)
     starts = np.cumsum([0] + [len(ep["actions"]) for ep in synthetic_episodes])[:-1]
@@ -405,7 +409,7 @@ def test_save_load_round_trip_gives_identical_actions(tmp_path, synthetic_root, 
         ({"wrench_reference": "mean"}, "Seq2SeqConfig.wrench_reference='mean' is invalid: expected one of"),
         (
             {"wrench_reference_frames": 0},
-            "Seq2SeqConfig.wrench_reference_frames=0 is invalid: expected an integer in [1, max_exploration",
+            "Seq2SeqConfig.wrench_reference_frames=0 is invalid: expected an integer >= 1",
         ),
         ({"augment_wrench_bias": [1.0]}, "Seq2SeqConfig.augment_wrench_bias=[1.0] is invalid: expected two"),
         ({"max_action_step": [0.1]}, "Seq2SeqConfig.max_action_step=[0.1] is invalid: expected 6 positive"),
@@ -511,3 +515,47 @@ def test_known_latency_gives_the_encoder_the_sequence_it_saw_without_latency(
 def test_observation_latency_steps_is_validated():
     with pytest.raises(ValueError, match="observation_latency_steps=-1 is invalid: expected an integer in"):
         small_config(observation_latency_steps=-1)
+
+
+# ── the sensor-zero defaults (0.3) and what older checkpoints meant ──────────────────────────────────────
+
+
+def test_the_defaults_reference_the_wrench_to_its_start_and_augment_noise():
+    cfg = Seq2SeqConfig(device="cpu")
+    assert (cfg.wrench_reference, cfg.wrench_reference_frames) == ("start", 5)
+    assert cfg.augment_wrench_noise == [0.3, 0.01] and cfg.augment_wrench_bias == [0.0, 0.0]
+
+
+def test_a_checkpoint_saved_without_the_sensor_zero_fields_is_read_as_it_was_saved(tmp_path, synthetic_root):
+    """A config.json from before the fields existed (the absolute-wrench era) keeps its meaning; one that
+    has them keeps its values; a value set on purpose (not today's default) is not overwritten."""
+    import json
+
+    from lerobot_seq2seq.configuration_seq2seq import LEGACY_DEFAULTS, restore_legacy_defaults
+    from lerobot_seq2seq.modeling_seq2seq import Seq2SeqPolicy
+
+    policy, _, _ = build(small_config(), synthetic_root)
+    ckpt = tmp_path / "ckpt"
+    policy.save_pretrained(ckpt)
+    saved = json.loads((ckpt / "config.json").read_text())
+    assert {k: saved[k] for k in LEGACY_DEFAULTS} == {
+        "wrench_reference": "start", "wrench_reference_frames": 5, "augment_wrench_noise": [0.3, 0.01],
+    }  # fmt: skip
+    now = Seq2SeqPolicy.from_pretrained(ckpt)
+    assert (now.config.wrench_reference, now.config.wrench_reference_frames) == ("start", 5)
+    for k in LEGACY_DEFAULTS:
+        del saved[k]
+    (ckpt / "config.json").write_text(json.dumps(saved))
+    old = Seq2SeqPolicy.from_pretrained(ckpt)
+    assert old.config.wrench_reference == "absolute" and old.config.wrench_reference_frames == 1
+    assert old.config.augment_wrench_noise == [0.0, 0.0]
+    # the same weights, read the old way: the beliefs differ from the new default's under a bias
+    obs, act = torch.randn(2, 6, 18), torch.zeros(2, 6, 6)
+    offset = torch.zeros(18)
+    offset[:6] = 1.0
+    assert not torch.allclose(old.model.encode(obs, act), old.model.encode(obs + offset, act), atol=1e-4)
+    torch.testing.assert_close(now.model.encode(obs, act), now.model.encode(obs + offset, act))
+    # set on purpose (e.g. --policy.wrench_reference_frames=3 when fine-tuning): kept
+    cfg = Seq2SeqConfig(device="cpu", wrench_reference_frames=3)
+    assert restore_legacy_defaults(cfg, set()) == ["wrench_reference", "augment_wrench_noise"]
+    assert cfg.wrench_reference_frames == 3 and cfg.wrench_reference == "absolute"
