@@ -42,7 +42,7 @@ class Variant:
 
 
 def sensor_zero(**fields: Any) -> tuple[str, ...]:
-    """lerobot-train flags that pin every sensor-zero field of Seq2SeqConfig: the values it had before 0.3
+    """lerobot-train flags that pin every sensor-zero field of Seq2SeqConfig: the values it had before 0.2.0
     (configuration_seq2seq.LEGACY_DEFAULTS: the absolute wrench, no augmentation), updated with `fields`.
     Variants measured before the defaults changed pin them, so that their runs on disk stay what they were
     trained as and a rerun trains the same thing."""
@@ -52,12 +52,12 @@ def sensor_zero(**fields: Any) -> tuple[str, ...]:
     return tuple(f"--policy.{k}={str(v).replace(' ', '')}" for k, v in values.items())
 
 
-ABSOLUTE = sensor_zero()  # the absolute wrench, no augmentation: Seq2SeqConfig's defaults before 0.3
+ABSOLUTE = sensor_zero()  # the absolute wrench, no augmentation: Seq2SeqConfig's defaults before 0.2.0
 
 VARIANTS: dict[str, Variant] = {
     v.name: v
     for v in (
-        # the defaults (0.3: the wrench from a 5-reading start, noise augmentation)
+        # the defaults (0.2.0: the wrench from a 5-reading start, noise augmentation)
         Variant("Seq2Seq", "seq2seq", (), "seq2seq_start5_noise"),
         Variant("Seq2Seq-Oracle", "seq2seq_oracle", (), "seq2seq_oracle_start5_noise"),
         Variant(
@@ -67,7 +67,7 @@ VARIANTS: dict[str, Variant] = {
             "oracle_all_start5_noise",
         ),
         Variant("Seq2Seq-LSTM", "seq2seq_lstm", (), "seq2seq_lstm_start5_noise"),
-        # the same with the absolute wrench (the defaults before 0.3; Table I, the sweeps and the ablations
+        # the same with the absolute wrench (the defaults before 0.2.0; Table I, the sweeps and the ablations
         # of docs/results.md were measured with these)
         Variant("Seq2Seq (absolute wrench)", "seq2seq", ABSOLUTE, "seq2seq"),
         Variant("Seq2Seq-Oracle (absolute wrench)", "seq2seq_oracle", ABSOLUTE, "seq2seq_oracle"),
@@ -84,7 +84,7 @@ VARIANTS: dict[str, Variant] = {
         # counts give each at least Seq2Seq's wall-clock budget (docs/results.md)
         Variant("ACT (LeRobot)", "act", steps=1500, scheduler=False),
         Variant("Diffusion (LeRobot)", "diffusion", steps=1000, scheduler=False),
-        # the sensor-zero options measured on the way to the 0.3 defaults (issue: robustness)
+        # the sensor-zero options measured on the way to the 0.2.0 defaults (issue: robustness)
         Variant(
             "Seq2Seq (wrench from start)", "seq2seq", sensor_zero(wrench_reference="start"), "seq2seq_start"
         ),

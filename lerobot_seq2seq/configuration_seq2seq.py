@@ -27,7 +27,7 @@ WRENCH_REFERENCES = ("absolute", "start")
 
 # What a checkpoint saved before a field existed, or before its default changed, meant by it: a config.json
 # without the key is read with this value, not with today's default (restore_legacy_defaults; the
-# frozen-output fixtures of tests/fixtures are such checkpoints). The sensor-zero defaults changed in 0.3
+# frozen-output fixtures of tests/fixtures are such checkpoints). The sensor-zero defaults changed in 0.2.0
 # (docs/results.md, "Robustness": the absolute wrench lost up to 22 points to a 1.5 N sensor bias).
 LEGACY_DEFAULTS: dict[str, Any] = {
     "wrench_reference": "absolute",
@@ -134,7 +134,7 @@ class Seq2SeqConfig(PreTrainedConfig):
             `wrench_reference_frames`, taken before any touch) from every reading of the exploration, the
             way a real F/T sensor is re-zeroed before a task, so that a constant sensor bias cancels exactly
             (the encoder sees the wrench relative to its start; sim_envs.randomization "bias");
-            "absolute" reads the wrench as the sensor gives it (the default before 0.3: a 1.5 N bias cost
+            "absolute" reads the wrench as the sensor gives it (the default before 0.2.0: a 1.5 N bias cost
             it up to 22 points on the door).
         wrench_reference_frames: k, the number of first exploration readings whose mean is the "start"
             reference (causal: step t < k uses the mean of readings 0..t). One reading (k = 1) turns that

@@ -517,7 +517,7 @@ def test_observation_latency_steps_is_validated():
         small_config(observation_latency_steps=-1)
 
 
-# ── the sensor-zero defaults (0.3) and what older checkpoints meant ──────────────────────────────────────
+# ── the sensor-zero defaults (0.2.0) and what older checkpoints meant ──────────────────────────────────────
 
 
 def test_the_defaults_reference_the_wrench_to_its_start_and_augment_noise():
