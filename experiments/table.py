@@ -17,6 +17,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import textwrap
 import time
 from pathlib import Path
 from typing import Any
@@ -147,7 +148,7 @@ def plot(path: Path, task: str, rows: dict[str, Any]) -> None:
             label = None if labelled else "each training seed"
             ax.scatter(np.full(len(pts), i), pts, c="k", s=12, zorder=3, label=label)
             labelled = True
-    ax.set_xticks(range(len(names)), [n.replace(" (", "\n(") for n in names], fontsize=8)
+    ax.set_xticks(range(len(names)), [textwrap.fill(n, 16) for n in names], fontsize=7)
     ax.set_ylabel("success (%)")
     ax.set_ylim(0, 105)
     title = f"{task}: success over held-out episodes\n(grey: references, 95% CI; blue: mean over seeds)"
