@@ -117,6 +117,13 @@ VARIANTS: dict[str, Variant] = {
             sensor_zero(wrench_reference="start", wrench_reference_frames=5),
             "seq2seq_start5",
         ),
+        # the 0.2.0 defaults + a per-sample wrench scale in training (controller gains, contact stiffness)
+        Variant(
+            "Seq2Seq (wrench scale augmentation)",
+            "seq2seq",
+            ("--policy.augment_wrench_scale=0.15",),
+            "seq2seq_scale",
+        ),
     )
 }
 TABLE_VARIANTS = ("Seq2Seq", "Seq2Seq-Oracle", "Seq2Seq-Oracle (every z_t)", "Seq2Seq-LSTM", "BC-LSTM")

@@ -150,6 +150,10 @@ class Seq2SeqConfig(PreTrainedConfig):
             applied before the reference, so that training sees the noise of the start reading as an offset
             and learns to ignore it (measured on the door, three seeds: with both defaults every sensor
             factor stays within 3 points of the expert; docs/results.md).
+        augment_wrench_scale: sigma of a per-sample scale exp(N(0, sigma)) of the exploration wrench in
+            training (before bias and noise): another unit's contact stiffness, another controller gain (the
+            randomization "gains" scales the impedance stiffness by U(0.8, 1.2), so the same exploration
+            presses harder or softer). 0 (default) disables it; needs wrench_reference="start".
         observation_latency_steps: L, the known latency of the robot's observations in control steps (a
             run-time setting, not used in training; take it from the sensing pipeline's data sheet or a
             measurement: a ROS pipeline feeding a 10 Hz loop is typically 1). The policy reads the
@@ -209,6 +213,7 @@ class Seq2SeqConfig(PreTrainedConfig):
     wrench_reference_frames: int = 5
     augment_wrench_bias: list[float] = field(default_factory=lambda: [0.0, 0.0])
     augment_wrench_noise: list[float] = field(default_factory=lambda: [0.3, 0.01])
+    augment_wrench_scale: float = 0.0
     observation_latency_steps: int = 0
     homing: bool = True
     homing_tolerance: list[float] = field(default_factory=lambda: [0.0005, 0.005])
@@ -272,6 +277,18 @@ class Seq2SeqConfig(PreTrainedConfig):
             "wrench_reference_frames",
             self.wrench_reference_frames,
             "an integer >= 1 (an exploration shorter than it is referenced to the mean of all its readings)",
+        )
+        _require(
+            isinstance(self.augment_wrench_scale, (int, float)) and 0.0 <= self.augment_wrench_scale <= 1.0,
+            "augment_wrench_scale",
+            self.augment_wrench_scale,
+            "a float in [0, 1]",
+        )
+        _require(
+            self.augment_wrench_scale == 0.0 or self.wrench_reference == "start",
+            "augment_wrench_scale",
+            self.augment_wrench_scale,
+            "0 unless wrench_reference='start' (the scale applies to the wrench relative to its start)",
         )
         for name in ("augment_wrench_bias", "augment_wrench_noise"):
             value = getattr(self, name)

@@ -103,13 +103,20 @@ class Seq2Seq(nn.Module):
         return torch.cat([ref, ref[:, -1:].expand(-1, w.shape[1] - ref.shape[1], -1)], dim=1)  # (B, T, 6)
 
     def augment(self, obs: Tensor) -> Tensor:
-        """Training-time wrench augmentation of exploration observations (B, T, O), standardised: a bias per
-        sample and white noise (Seq2SeqConfig.augment_wrench_*), converted by `wrench_scale`."""
+        """Training-time wrench augmentation of exploration observations (B, T, O), standardised: a scale per
+        sample (the contact stiffness of another unit, another controller gain), then a bias per sample and
+        white noise (Seq2SeqConfig.augment_wrench_*), converted by `wrench_scale`."""
         cfg = self.config
-        bias, noise = cfg.augment_wrench_bias, cfg.augment_wrench_noise
-        if not (self.training and (any(bias) or any(noise))):
+        bias, noise, scale = cfg.augment_wrench_bias, cfg.augment_wrench_noise, cfg.augment_wrench_scale
+        if not (self.training and (any(bias) or any(noise) or scale > 0)):
             return obs
         B, T = obs.shape[:2]
+        if scale > 0:
+            # exp(N(0, sigma)) per sample. Standardised readings are scaled about the dataset's mean, not
+            # about zero; the start reference (required with this option) removes that per-sample constant,
+            # so the encoder sees exactly s * (w_t - w_start) / std.
+            s = torch.exp(scale * torch.randn(B, 1, 1, device=obs.device))  # (B, 1, 1)
+            obs = torch.cat([obs[..., :6] * s, obs[..., 6:]], dim=-1)  # (B, T, O)
         sigma_b = obs.new_tensor([bias[0]] * 3 + [bias[1]] * 3) / self.wrench_scale  # (6,)
         sigma_n = obs.new_tensor([noise[0]] * 3 + [noise[1]] * 3) / self.wrench_scale  # (6,)
         dw = (
@@ -208,7 +215,7 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
         "backbone", "latent_dim", "dim_model", "n_heads", "n_encoder_layers", "n_decoder_layers",
         "n_components", "max_exploration_steps", "max_skill_steps", "oracle_weight", "oracle_all_steps",
         "wrench_reference", "wrench_reference_frames", "augment_wrench_bias", "augment_wrench_noise",
-        "plan_sampling", "exploration_bank_size",
+        "augment_wrench_scale", "plan_sampling", "exploration_bank_size",
     )  # fmt: skip
     bank_actions: Tensor
     bank_lengths: Tensor

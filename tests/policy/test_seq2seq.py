@@ -83,6 +83,26 @@ def test_wrench_reference_start_cancels_a_constant_sensor_bias(synthetic_root):
     assert (beliefs["start", 1][0] - beliefs["start", 5][0]).abs().max() > 1e-3  # k is used
 
 
+def test_wrench_scale_augmentation_scales_the_wrench_relative_to_its_start_per_sample(synthetic_root):
+    cfg = small_config(augment_wrench_scale=0.2, augment_wrench_noise=[0.0, 0.0], wrench_reference_frames=1)
+    policy, _, _ = build(cfg, synthetic_root)
+    torch.manual_seed(0)
+    obs = torch.randn(4000, 7, 18)
+    policy.train()
+    out = policy.model.augment(obs)
+    policy.eval()
+    assert torch.equal(out[..., 6:], obs[..., 6:])  # pose and velocity untouched
+    rel, rel0 = out[..., :6] - out[:, :1, :6], obs[..., :6] - obs[:, :1, :6]  # relative to the start
+    s = (rel * rel0).sum((1, 2)) / (rel0 * rel0).sum((1, 2))  # (N,) least-squares scale of each sample
+    torch.testing.assert_close(rel, s.view(-1, 1, 1) * rel0, rtol=1e-5, atol=1e-5)  # one scale per sample
+    assert float(s.log().std()) == pytest.approx(0.2, rel=0.08) and abs(float(s.log().mean())) < 0.02
+    assert torch.equal(policy.model.augment(obs), obs)  # eval: no augmentation
+    with pytest.raises(
+        ValueError, match=r"augment_wrench_scale=0\.2 is invalid: expected 0 unless wrench_ref"
+    ):
+        small_config(augment_wrench_scale=0.2, wrench_reference="absolute")
+
+
 def test_the_start_reference_is_a_causal_running_mean_of_the_first_k_readings():
     from lerobot_seq2seq.modeling_seq2seq import Seq2Seq
 
