@@ -155,9 +155,21 @@ def log(msg: str) -> None:
     print(f"[{time.strftime('%H:%M:%S')}] {msg}", flush=True)
 
 
+def randomize_suffix(randomize: str) -> str:
+    """The folder-name suffix of a randomization level ("" for off; factors joined by "+")."""
+    return "" if randomize == "off" else f"_{randomize.replace(',', '+')}"
+
+
+def add_training_arguments(ap: Any) -> None:
+    """The training and evaluation flags every experiment shares (argparse parser `ap`)."""
+    ap.add_argument("--steps", type=int, default=1500)
+    ap.add_argument("--eval-episodes", type=int, default=200)
+    ap.add_argument("--seeds", type=int, default=3, help="training seeds per variant (1000, 1001, 1002)")
+
+
 def dataset(task: str, episodes: int, out: Path, seed: int = 0, randomize: str = "off") -> Path:
     """The expert dataset of `episodes` demonstrations (recorded once, resumed if interrupted)."""
-    suffix = "" if randomize == "off" else f"_{randomize.replace(',', '+')}"
+    suffix = randomize_suffix(randomize)
     root = out / "data" / f"{task}_n{episodes}{suffix}"
     if (root / "meta" / "info.json").is_file() and not (root.parent / f"{root.name}.partial").exists():
         return root
@@ -232,6 +244,17 @@ def train_and_evaluate(
         log(f"{variant.name} on {data.name}, seed {seed}: {res['summary']['summary']}")
         results.append(res)
     return results
+
+
+def seed_results(out: Path, variant: Variant, n_seeds: int) -> list[dict[str, Any]] | None:
+    """The eval results of `variant`'s first `n_seeds` training seeds on disk under `out`
+    (evals/<folder>/seed<S>/eval_info.json), in seed order; None unless every one is there."""
+    infos = [
+        out / "evals" / variant.folder / f"seed{seed}" / "eval_info.json" for seed in TRAIN_SEEDS[:n_seeds]
+    ]
+    if not all(info.is_file() for info in infos):
+        return None
+    return [json.loads(info.read_text()) for info in infos]
 
 
 @dataclass

@@ -39,7 +39,17 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import TRAIN_SEEDS, VARIANTS, dataset, evaluated, log, rate_of, train_and_evaluate, trained
+from common import (
+    TRAIN_SEEDS,
+    VARIANTS,
+    add_training_arguments,
+    dataset,
+    evaluated,
+    log,
+    rate_of,
+    train_and_evaluate,
+    trained,
+)
 
 COLUMNS = ("method", "variant", "demos", "train_seed", "interaction_steps", "successes", "episodes",
            "rate", "ci95_low", "ci95_high")  # fmt: skip
@@ -65,10 +75,9 @@ def episode_steps(root: Path) -> int:
 
 def plain(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
     rows = []
-    variants = args.variants
     for n in args.demos:
         data = dataset(args.env, n, out)
-        for name in variants:
+        for name in args.variants:
             results = train_and_evaluate(
                 args.env, VARIANTS[name], data, out / f"n{n}", args.steps, args.eval_episodes, args.seeds
             )
@@ -207,12 +216,10 @@ def main(argv: list[str] | None = None) -> int:
         help="comma-separated variants of experiments/common.py, e.g. 'Seq2Seq,Seq2Seq-Oracle'; the DAgger "
         "data are trained as the first",
     )  # fmt: skip
-    ap.add_argument("--steps", type=int, default=1500)
-    ap.add_argument("--seeds", type=int, default=3)
+    add_training_arguments(ap)
     ap.add_argument("--dagger-seeds", type=int, default=3, help="DAgger runs (0: none)")
     ap.add_argument("--max-demos", type=int, default=50)
     ap.add_argument("--finetune-steps", type=int, default=300)
-    ap.add_argument("--eval-episodes", type=int, default=200)
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
     unknown = [v for v in args.variants if v not in VARIANTS]

@@ -26,9 +26,20 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import TRAIN_SEEDS, VARIANTS, SeedSummary, evaluated, log, rate_of, train_and_evaluate
+from common import (
+    VARIANTS,
+    SeedSummary,
+    add_training_arguments,
+    evaluated,
+    log,
+    rate_of,
+    seed_results,
+    train_and_evaluate,
+)
 
-ROWS = ("Seq2Seq", "Seq2Seq-Oracle")
+# the variants Table I's scripted rows were measured with (the absolute wrench: the defaults before 0.2.0),
+# so that both sides of the comparison are read from runs trained alike
+ROWS = ("Seq2Seq (absolute wrench)", "Seq2Seq-Oracle (absolute wrench)")
 
 
 def agent_dataset(checkpoint: Path, episodes: int, out: Path, task: str) -> Path:
@@ -42,28 +53,19 @@ def agent_dataset(checkpoint: Path, episodes: int, out: Path, task: str) -> Path
     return record_with_agent(checkpoint, episodes, root, overwrite=True)
 
 
-def skill_lengths(root: Path) -> list[int]:
-    """Control steps of each episode's skill phase (the dataset's per-episode sidecar)."""
+def episode_facts(root: Path) -> tuple[list[int], list[int]]:
+    """Each episode's recording seed and skill length in control steps (the dataset's per-episode
+    sidecar, read once)."""
     from dataset_tools.schema import read_episode_sidecar
 
-    return [int(row["n_skill"]) for row in read_episode_sidecar(root)]
-
-
-def recording_seeds(root: Path) -> list[int]:
-    from dataset_tools.schema import read_episode_sidecar
-
-    return [int(row["seed"]) for row in read_episode_sidecar(root)]
+    rows = read_episode_sidecar(root)
+    return [int(r["seed"]) for r in rows], [int(r["n_skill"]) for r in rows]
 
 
 def seeds_of(out: Path, variant: Any, n_seeds: int) -> SeedSummary | None:
     """A variant's success over the training seeds from evaluations on disk (None if any is missing)."""
-    s = SeedSummary()
-    for seed in TRAIN_SEEDS[:n_seeds]:
-        info = out / "evals" / variant.folder / f"seed{seed}" / "eval_info.json"
-        if not info.is_file():
-            return None
-        s.rates.append(rate_of(json.loads(info.read_text())))
-    return s
+    results = seed_results(out, variant, n_seeds)
+    return None if results is None else SeedSummary([rate_of(r) for r in results])
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
@@ -79,7 +81,8 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         )
     t0 = time.perf_counter()
     data = agent_dataset(Path(args.checkpoint), args.episodes, out, spec.name)
-    same_poses = recording_seeds(data) == recording_seeds(scripted_data)
+    (rl_seeds, rl_steps), (scripted_seeds, scripted_steps) = episode_facts(data), episode_facts(scripted_data)
+    same_poses = rl_seeds == scripted_seeds
     if not same_poses:  # the agent failed some poses (record skips failed episodes and draws further seeds)
         log(f"{data} and {scripted_data} hold different recording seeds: not exactly the same hidden poses")
     agent = evaluated(args.checkpoint, spec.name, out / "evals" / "rl_skill_expert", args.eval_episodes)
@@ -89,7 +92,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         "args": {k: str(v) for k, v in vars(args).items()},
         "experts": {"scripted": rate_of(expert), "rl": rate_of(agent)},
         "same_poses": same_poses,
-        "skill_steps": {"scripted": skill_lengths(scripted_data), "rl": skill_lengths(data)},
+        "skill_steps": {"scripted": scripted_steps, "rl": rl_steps},
         "rows": {},
     }
     for name in ROWS:
@@ -179,9 +182,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--checkpoint", required=True, help="a SAC-MDP checkpoint trained after the exploration")
     ap.add_argument("--scripted", required=True, help="experiments/table.py's --out on the scripted demos")
     ap.add_argument("--episodes", type=int, default=50)
-    ap.add_argument("--steps", type=int, default=1500)
-    ap.add_argument("--eval-episodes", type=int, default=200)
-    ap.add_argument("--seeds", type=int, default=3, help="training seeds per variant (1000, 1001, 1002)")
+    add_training_arguments(ap)
     ap.add_argument("--out", required=True)
     run(ap.parse_args(argv))
     return 0

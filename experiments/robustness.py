@@ -25,7 +25,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import SeedSummary, checkpoints, evaluated, rate_of
+from common import SeedSummary, checkpoints, evaluated, randomize_suffix, rate_of
 
 from sim_envs.randomization import FACTORS
 
@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
             )
             table.setdefault(cell, {})[label] = rate_of(res)
     repeat: dict[str, dict[str, Any]] = {}
-    suffix = "" if args.repeat_randomize == "off" else f"_{args.repeat_randomize.replace(',', '+')}"
+    suffix = randomize_suffix(args.repeat_randomize)
     for k, pose in enumerate(fixed_poses(args.env)):
         for label, policy in policies.items():
             where = args.out / label / f"pose{k}{suffix}"

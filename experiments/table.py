@@ -29,9 +29,11 @@ from common import (
     TRAIN_SEEDS,
     VARIANTS,
     SeedSummary,
+    add_training_arguments,
     dataset,
     evaluated,
     rate_of,
+    seed_results,
     train_and_evaluate,
 )
 
@@ -64,16 +66,17 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def learned_row(out: Path, variant: Any, n_seeds: int) -> dict[str, Any] | None:
     """A variant's row from its evaluations on disk (None unless every training seed is evaluated)."""
-    summary, runs = SeedSummary(), []
-    for seed in TRAIN_SEEDS[:n_seeds]:
-        info = out / "evals" / variant.folder / f"seed{seed}" / "eval_info.json"
-        wall = out / "runs" / variant.folder / f"seed{seed}" / "wall_time_s.txt"
-        if not (info.is_file() and wall.is_file()):
-            return None
-        res = json.loads(info.read_text())
-        summary.rates.append(rate_of(res))
-        runs.append({"seed": seed, "summary": res["summary"], "train_wall_s": float(wall.read_text())})
-    return {"kind": "learned", "seeds": summary, "runs": runs}
+    results = seed_results(out, variant, n_seeds)
+    walls = [
+        out / "runs" / variant.folder / f"seed{seed}" / "wall_time_s.txt" for seed in TRAIN_SEEDS[:n_seeds]
+    ]
+    if results is None or not all(w.is_file() for w in walls):
+        return None
+    runs = [
+        {"seed": seed, "summary": res["summary"], "train_wall_s": float(wall.read_text())}
+        for seed, res, wall in zip(TRAIN_SEEDS, results, walls, strict=False)
+    ]
+    return {"kind": "learned", "seeds": SeedSummary([rate_of(r) for r in results]), "runs": runs}
 
 
 def evaluate_blind(task: str, out: Path, episodes: int) -> dict[str, Any]:
@@ -164,9 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--env", default="snap_on")
     ap.add_argument("--episodes", type=int, default=50)
-    ap.add_argument("--steps", type=int, default=1500)
-    ap.add_argument("--eval-episodes", type=int, default=200)
-    ap.add_argument("--seeds", type=int, default=3, help="training seeds per variant (1000, 1001, 1002)")
+    add_training_arguments(ap)
     ap.add_argument(
         "--variants",
         default="table",
