@@ -124,6 +124,15 @@ VARIANTS: dict[str, Variant] = {
             ("--policy.augment_wrench_scale=0.15",),
             "seq2seq_scale",
         ),
+        # the same two trained twice as long (augmentation makes the training distribution wider)
+        Variant("Seq2Seq (3000 steps)", "seq2seq", (), "seq2seq_start5_noise_3000", steps=3000),
+        Variant(
+            "Seq2Seq (wrench scale augmentation, 3000 steps)",
+            "seq2seq",
+            ("--policy.augment_wrench_scale=0.15",),
+            "seq2seq_scale_3000",
+            steps=3000,
+        ),
     )
 }
 TABLE_VARIANTS = ("Seq2Seq", "Seq2Seq-Oracle", "Seq2Seq-Oracle (every z_t)", "Seq2Seq-LSTM", "BC-LSTM")
