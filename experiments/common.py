@@ -127,7 +127,7 @@ VARIANTS: dict[str, Variant] = {
         # the same two trained twice as long (augmentation makes the training distribution wider)
         Variant("Seq2Seq (3000 steps)", "seq2seq", (), "seq2seq_start5_noise_3000", steps=3000),
         Variant(
-            "Seq2Seq (wrench scale augmentation, 3000 steps)",
+            "Seq2Seq (3000 steps + wrench scale augmentation)",
             "seq2seq",
             ("--policy.augment_wrench_scale=0.15",),
             "seq2seq_scale_3000",
