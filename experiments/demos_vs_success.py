@@ -37,6 +37,8 @@ from typing import Any
 
 import numpy as np
 
+from lerobot_seq2seq.scripts.demo import config_for
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import (
@@ -87,7 +89,8 @@ def plain(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
 
 
 def dagger(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
-    """One seq2seq-dagger run per training seed (collection only: `--final-steps 0`), then its dataset
+    """One seq2seq-dagger run per training seed (collection only: `--final-steps 0`; its policy is the first
+    of `--variants`: config and overrides), then its dataset
     trained exactly like a plain point (same steps, seed and code: `trained`), so that the two differ only
     in their data; the run's last fine-tuned checkpoint is evaluated too ("dagger (last fine-tune)")."""
     rows = []
@@ -101,7 +104,9 @@ def dagger(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
                    "--root", str(run / "data"), "--output-dir", str(run / "output"),
                    "--max-demos", str(args.max_demos), "--finetune-steps", str(args.finetune_steps),
                    "--initial-steps", str(args.steps), "--final-steps", "0", f"--seed={seed}",
-                   "--no-progress", "--no-validate", *(["--resume"] if state.is_file() else [])]  # fmt: skip
+                   "--no-progress", "--no-validate", *(["--resume"] if state.is_file() else []),
+                   # the collecting policy is the same variant as the one its data are trained as
+                   "--config", str(config_for(args.env, v.config)), *v.overrides]  # fmt: skip
             log(f"DAgger seed {seed}: {' '.join(cmd)}")
             subprocess.run(cmd, check=True)
         st = json.loads(state.read_text())
