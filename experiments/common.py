@@ -53,20 +53,30 @@ def sensor_zero(**fields: Any) -> tuple[str, ...]:
 
 
 ABSOLUTE = sensor_zero()  # the absolute wrench, no augmentation: Seq2SeqConfig's defaults before 0.2.0
+# the 0.2.0 defaults: the wrench from a 5-reading start, noise augmentation, no scale augmentation
+V020 = sensor_zero(wrench_reference="start", wrench_reference_frames=5, augment_wrench_noise=[0.3, 0.01])
 
 VARIANTS: dict[str, Variant] = {
     v.name: v
     for v in (
-        # the defaults (0.2.0: the wrench from a 5-reading start, noise augmentation)
-        Variant("Seq2Seq", "seq2seq", (), "seq2seq_start5_noise"),
-        Variant("Seq2Seq-Oracle", "seq2seq_oracle", (), "seq2seq_oracle_start5_noise"),
+        # the defaults (0.3.0: the 0.2.0 defaults + a per-sample wrench scale in training)
+        Variant("Seq2Seq", "seq2seq", (), "seq2seq_scale"),
+        # the steps of the training config (configs/<task>_seq2seq.json), twice the experiments' 1,500
+        Variant("Seq2Seq (3000 steps)", "seq2seq", (), "seq2seq_scale_3000", steps=3000),
+        Variant("Seq2Seq-Oracle", "seq2seq_oracle", (), "seq2seq_oracle_scale"),
         Variant(
             "Seq2Seq-Oracle (every z_t)",
             "seq2seq_oracle",
             ("--policy.oracle_all_steps=true",),
-            "oracle_all_start5_noise",
+            "oracle_all_scale",
         ),
-        Variant("Seq2Seq-LSTM", "seq2seq_lstm", (), "seq2seq_lstm_start5_noise"),
+        Variant("Seq2Seq-LSTM", "seq2seq_lstm", (), "seq2seq_lstm_scale"),
+        # the 0.2.0 defaults
+        Variant("Seq2Seq (0.2.0 defaults)", "seq2seq", V020, "seq2seq_start5_noise"),
+        Variant(
+            "Seq2Seq (0.2.0 defaults; 3000 steps)", "seq2seq", V020, "seq2seq_start5_noise_3000", steps=3000
+        ),
+        Variant("Seq2Seq-Oracle (0.2.0 defaults)", "seq2seq_oracle", V020, "seq2seq_oracle_start5_noise"),
         # the same with the absolute wrench (the defaults before 0.2.0; Table I, the sweeps and the ablations
         # of docs/results.md were measured with these)
         Variant("Seq2Seq (absolute wrench)", "seq2seq", ABSOLUTE, "seq2seq"),
@@ -116,22 +126,6 @@ VARIANTS: dict[str, Variant] = {
             "seq2seq",
             sensor_zero(wrench_reference="start", wrench_reference_frames=5),
             "seq2seq_start5",
-        ),
-        # the 0.2.0 defaults + a per-sample wrench scale in training (controller gains, contact stiffness)
-        Variant(
-            "Seq2Seq (wrench scale augmentation)",
-            "seq2seq",
-            ("--policy.augment_wrench_scale=0.15",),
-            "seq2seq_scale",
-        ),
-        # the same two trained twice as long (augmentation makes the training distribution wider)
-        Variant("Seq2Seq (3000 steps)", "seq2seq", (), "seq2seq_start5_noise_3000", steps=3000),
-        Variant(
-            "Seq2Seq (3000 steps + wrench scale augmentation)",
-            "seq2seq",
-            ("--policy.augment_wrench_scale=0.15",),
-            "seq2seq_scale_3000",
-            steps=3000,
         ),
     )
 }

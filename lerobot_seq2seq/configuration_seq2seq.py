@@ -28,11 +28,13 @@ WRENCH_REFERENCES = ("absolute", "start")
 # What a checkpoint saved before a field existed, or before its default changed, meant by it: a config.json
 # without the key is read with this value, not with today's default (restore_legacy_defaults; the
 # frozen-output fixtures of tests/fixtures are such checkpoints). The sensor-zero defaults changed in 0.2.0
-# (docs/results.md, "Robustness": the absolute wrench lost up to 22 points to a 1.5 N sensor bias).
+# (docs/results.md, "Robustness": the absolute wrench lost up to 22 points to a 1.5 N sensor bias) and the
+# wrench-scale augmentation became a default in 0.3.0 (the controller-gains factor).
 LEGACY_DEFAULTS: dict[str, Any] = {
     "wrench_reference": "absolute",
     "wrench_reference_frames": 1,
     "augment_wrench_noise": [0.0, 0.0],
+    "augment_wrench_scale": 0.0,  # default 0.15 since 0.3.0
 }
 PLAN_SAMPLING = ("mode", "sample")
 
@@ -151,9 +153,13 @@ class Seq2SeqConfig(PreTrainedConfig):
             and learns to ignore it (measured on the door, three seeds: with both defaults every sensor
             factor stays within 3 points of the expert; docs/results.md).
         augment_wrench_scale: sigma of a per-sample scale exp(N(0, sigma)) of the exploration wrench in
-            training (before bias and noise): another unit's contact stiffness, another controller gain (the
+            training (before bias and noise), about the sample's start reading (the mean of its first
+            `wrench_reference_frames`, before any touch: the contact forces are scaled, the sensor's
+            free-space offset kept): another unit's contact stiffness, another controller gain (the
             randomization "gains" scales the impedance stiffness by U(0.8, 1.2), so the same exploration
-            presses harder or softer). 0 (default) disables it; needs wrench_reference="start".
+            presses harder or softer). Default 0.15 (0.3.0; measured on the door, three seeds, the training
+            config's 3,000 steps: every single factor within 1.5 points of the expert; docs/results.md,
+            "Robustness"); 0 disables it.
         observation_latency_steps: L, the known latency of the robot's observations in control steps (a
             run-time setting, not used in training; take it from the sensing pipeline's data sheet or a
             measurement: a ROS pipeline feeding a 10 Hz loop is typically 1). The policy reads the
@@ -213,7 +219,7 @@ class Seq2SeqConfig(PreTrainedConfig):
     wrench_reference_frames: int = 5
     augment_wrench_bias: list[float] = field(default_factory=lambda: [0.0, 0.0])
     augment_wrench_noise: list[float] = field(default_factory=lambda: [0.3, 0.01])
-    augment_wrench_scale: float = 0.0
+    augment_wrench_scale: float = 0.15
     observation_latency_steps: int = 0
     homing: bool = True
     homing_tolerance: list[float] = field(default_factory=lambda: [0.0005, 0.005])
@@ -283,12 +289,6 @@ class Seq2SeqConfig(PreTrainedConfig):
             "augment_wrench_scale",
             self.augment_wrench_scale,
             "a float in [0, 1]",
-        )
-        _require(
-            self.augment_wrench_scale == 0.0 or self.wrench_reference == "start",
-            "augment_wrench_scale",
-            self.augment_wrench_scale,
-            "0 unless wrench_reference='start' (the scale applies to the wrench relative to its start)",
         )
         for name in ("augment_wrench_bias", "augment_wrench_noise"):
             value = getattr(self, name)

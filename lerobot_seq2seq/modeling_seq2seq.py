@@ -112,11 +112,13 @@ class Seq2Seq(nn.Module):
             return obs
         B, T = obs.shape[:2]
         if scale > 0:
-            # exp(N(0, sigma)) per sample. Standardised readings are scaled about the dataset's mean, not
-            # about zero; the start reference (required with this option) removes that per-sample constant,
-            # so the encoder sees exactly s * (w_t - w_start) / std.
+            # exp(N(0, sigma)) per sample, about the sample's start reading r (the mean of its first k, taken
+            # before any touch): the contact part of the wrench is scaled, the free-space reading (the
+            # sensor's offset) is kept. With wrench_reference="start" the encoder sees exactly
+            # s * (w_t - ref_t) / std, the referenced wrench scaled; with "absolute", r + s * (w_t - r).
             s = torch.exp(scale * torch.randn(B, 1, 1, device=obs.device))  # (B, 1, 1)
-            obs = torch.cat([obs[..., :6] * s, obs[..., 6:]], dim=-1)  # (B, T, O)
+            r = obs[:, : cfg.wrench_reference_frames, :6].mean(dim=1, keepdim=True)  # (B, 1, 6)
+            obs = torch.cat([r + s * (obs[..., :6] - r), obs[..., 6:]], dim=-1)  # (B, T, O)
         sigma_b = obs.new_tensor([bias[0]] * 3 + [bias[1]] * 3) / self.wrench_scale  # (6,)
         sigma_n = obs.new_tensor([noise[0]] * 3 + [noise[1]] * 3) / self.wrench_scale  # (6,)
         dw = (

@@ -83,24 +83,31 @@ def test_wrench_reference_start_cancels_a_constant_sensor_bias(synthetic_root):
     assert (beliefs["start", 1][0] - beliefs["start", 5][0]).abs().max() > 1e-3  # k is used
 
 
-def test_wrench_scale_augmentation_scales_the_wrench_relative_to_its_start_per_sample(synthetic_root):
-    cfg = small_config(augment_wrench_scale=0.2, augment_wrench_noise=[0.0, 0.0], wrench_reference_frames=1)
-    policy, _, _ = build(cfg, synthetic_root)
-    torch.manual_seed(0)
-    obs = torch.randn(4000, 7, 18)
-    policy.train()
-    out = policy.model.augment(obs)
-    policy.eval()
-    assert torch.equal(out[..., 6:], obs[..., 6:])  # pose and velocity untouched
-    rel, rel0 = out[..., :6] - out[:, :1, :6], obs[..., :6] - obs[:, :1, :6]  # relative to the start
-    s = (rel * rel0).sum((1, 2)) / (rel0 * rel0).sum((1, 2))  # (N,) least-squares scale of each sample
-    torch.testing.assert_close(rel, s.view(-1, 1, 1) * rel0, rtol=1e-5, atol=1e-5)  # one scale per sample
-    assert float(s.log().std()) == pytest.approx(0.2, rel=0.08) and abs(float(s.log().mean())) < 0.02
-    assert torch.equal(policy.model.augment(obs), obs)  # eval: no augmentation
-    with pytest.raises(
-        ValueError, match=r"augment_wrench_scale=0\.2 is invalid: expected 0 unless wrench_ref"
-    ):
-        small_config(augment_wrench_scale=0.2, wrench_reference="absolute")
+def test_wrench_scale_augmentation_scales_the_wrench_about_its_start_per_sample(synthetic_root):
+    """One scale per sample, log-std sigma, about the mean r of the first k readings (the free-space
+    offset is kept: r + s * (w - r)), for either reference; pose, velocity and evaluation untouched."""
+    for ref, k in (("start", 1), ("start", 5), ("absolute", 5)):
+        cfg = small_config(
+            augment_wrench_scale=0.2, augment_wrench_noise=[0.0, 0.0], wrench_reference=ref,
+            wrench_reference_frames=k,
+        )  # fmt: skip
+        policy, _, _ = build(cfg, synthetic_root)
+        torch.manual_seed(0)
+        obs = torch.randn(4000, 7, 18) + 3.0  # an offset: scaling about zero would move it
+        policy.train()
+        out = policy.model.augment(obs)
+        policy.eval()
+        assert torch.equal(out[..., 6:], obs[..., 6:])  # pose and velocity untouched
+        r = obs[:, :k, :6].mean(dim=1, keepdim=True)  # (N, 1, 6) the start reading
+        rel, rel0 = out[..., :6] - r, obs[..., :6] - r
+        s = (rel * rel0).sum((1, 2)) / (rel0 * rel0).sum((1, 2))  # (N,) least-squares scale of each sample
+        torch.testing.assert_close(rel, s.view(-1, 1, 1) * rel0, rtol=1e-5, atol=1e-4)  # one per sample
+        assert float(s.log().std()) == pytest.approx(0.2, rel=0.08) and abs(float(s.log().mean())) < 0.02
+        assert torch.equal(policy.model.augment(obs), obs)  # eval: no augmentation
+        if ref == "start":  # what the encoder sees: the referenced wrench, scaled
+            ref_out = out[..., :6] - policy.model.start_reference(out[..., :6], k)
+            ref_in = obs[..., :6] - policy.model.start_reference(obs[..., :6], k)
+            torch.testing.assert_close(ref_out, s.view(-1, 1, 1) * ref_in, rtol=1e-5, atol=1e-4)
 
 
 def test_the_start_reference_is_a_causal_running_mean_of_the_first_k_readings():
@@ -544,6 +551,7 @@ def test_the_defaults_reference_the_wrench_to_its_start_and_augment_noise():
     cfg = Seq2SeqConfig(device="cpu")
     assert (cfg.wrench_reference, cfg.wrench_reference_frames) == ("start", 5)
     assert cfg.augment_wrench_noise == [0.3, 0.01] and cfg.augment_wrench_bias == [0.0, 0.0]
+    assert cfg.augment_wrench_scale == 0.15  # 0.3.0
 
 
 def test_a_checkpoint_saved_without_the_sensor_zero_fields_is_read_as_it_was_saved(tmp_path, synthetic_root):
@@ -560,15 +568,22 @@ def test_a_checkpoint_saved_without_the_sensor_zero_fields_is_read_as_it_was_sav
     saved = json.loads((ckpt / "config.json").read_text())
     assert {k: saved[k] for k in LEGACY_DEFAULTS} == {
         "wrench_reference": "start", "wrench_reference_frames": 5, "augment_wrench_noise": [0.3, 0.01],
+        "augment_wrench_scale": 0.15,
     }  # fmt: skip
     now = Seq2SeqPolicy.from_pretrained(ckpt)
     assert (now.config.wrench_reference, now.config.wrench_reference_frames) == ("start", 5)
+    # saved by 0.2.0 before the scale option existed (an "(absolute wrench)" run: the reference saved)
+    v020 = {k: v for k, v in saved.items() if k != "augment_wrench_scale"} | {"wrench_reference": "absolute"}
+    (ckpt / "config.json").write_text(json.dumps(v020))
+    cfg020 = Seq2SeqPolicy.from_pretrained(ckpt).config
+    assert cfg020.augment_wrench_scale == 0.0 and cfg020.wrench_reference == "absolute"
+    assert cfg020.augment_wrench_noise == [0.3, 0.01]
     for k in LEGACY_DEFAULTS:
         del saved[k]
     (ckpt / "config.json").write_text(json.dumps(saved))
     old = Seq2SeqPolicy.from_pretrained(ckpt)
     assert old.config.wrench_reference == "absolute" and old.config.wrench_reference_frames == 1
-    assert old.config.augment_wrench_noise == [0.0, 0.0]
+    assert old.config.augment_wrench_noise == [0.0, 0.0] and old.config.augment_wrench_scale == 0.0
     # the same weights, read the old way: the beliefs differ from the new default's under a bias
     obs, act = torch.randn(2, 6, 18), torch.zeros(2, 6, 6)
     offset = torch.zeros(18)
@@ -577,5 +592,7 @@ def test_a_checkpoint_saved_without_the_sensor_zero_fields_is_read_as_it_was_sav
     torch.testing.assert_close(now.model.encode(obs, act), now.model.encode(obs + offset, act))
     # set on purpose (e.g. --policy.wrench_reference_frames=3 when fine-tuning): kept
     cfg = Seq2SeqConfig(device="cpu", wrench_reference_frames=3)
-    assert restore_legacy_defaults(cfg, set()) == ["wrench_reference", "augment_wrench_noise"]
+    assert restore_legacy_defaults(cfg, set()) == [
+        "wrench_reference", "augment_wrench_noise", "augment_wrench_scale",
+    ]  # fmt: skip
     assert cfg.wrench_reference_frames == 3 and cfg.wrench_reference == "absolute"
