@@ -168,11 +168,12 @@ def plot(path: Path, task: str, rows: list[dict[str, Any]]) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
     groups: dict[tuple[str, str], dict[int, list[dict[str, Any]]]] = {}
     for r in rows:
         groups.setdefault((r["method"], r["variant"]), {}).setdefault(int(r["demos"]), []).append(r)
-    for (method, variant), by_n in groups.items():
+    colors: dict[str, str] = {}  # variant -> the colour of its plain curve (its DAgger points share it)
+    for (method, variant), by_n in sorted(groups.items(), key=lambda g: g[0][0].startswith("dagger")):
         label = f"{variant} ({LABELS[method]})"
         if method.startswith("dagger"):  # one point per seed: its own number of demos and steps
             pts = [r for rs in by_n.values() for r in rs]
@@ -183,6 +184,7 @@ def plot(path: Path, task: str, rows: list[dict[str, Any]]) -> None:
                     marker="*" if method == "dagger" else "x",
                     s=60,
                     label=label,
+                    color=colors.get(variant),
                 )
             continue
         ns = sorted(by_n)
@@ -191,8 +193,9 @@ def plot(path: Path, task: str, rows: list[dict[str, Any]]) -> None:
         hi = np.array([max(r["rate"] for r in by_n[n]) for n in ns]) * 100
         steps = [np.mean([r["interaction_steps"] for r in by_n[n]]) for n in ns]
         for ax, x in zip(axes, (ns, steps), strict=True):
-            (line,) = ax.plot(x, mean, "o-", label=label)
+            (line,) = ax.plot(x, mean, "o-", label=label, color=colors.get(variant))
             ax.fill_between(x, lo, hi, alpha=0.2, color=line.get_color())
+            colors[variant] = line.get_color()
     axes[0].set_xlabel("demonstrations")
     axes[1].set_xlabel("environment interaction steps to collect them")
     demo_counts = sorted({int(r["demos"]) for r in rows})
@@ -200,14 +203,16 @@ def plot(path: Path, task: str, rows: list[dict[str, Any]]) -> None:
         ax.set_xscale("log")
     axes[0].set_xticks(demo_counts, [str(n) for n in demo_counts])
     axes[0].minorticks_off()
+    axes[1].xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())  # no "3x10^2" labels
     for ax in axes:
         ax.set_ylabel("success (%)")
         ax.set_ylim(0, 105)
-    axes[0].legend(fontsize=7, loc="lower right")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=2)  # below both: no curve under it
     fig.suptitle(
         f"{task}: success over held-out episodes (mean and range over 3 training seeds)", fontsize=10
     )
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.05 + 0.035 * ((len(labels) + 1) // 2), 1, 1))
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
