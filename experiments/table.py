@@ -66,15 +66,14 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
 
 def learned_row(out: Path, variant: Any, n_seeds: int) -> dict[str, Any] | None:
     """A variant's row from its evaluations on disk (None unless every training seed is evaluated)."""
+    seeds = TRAIN_SEEDS[:n_seeds]
     results = seed_results(out, variant, n_seeds)
-    walls = [
-        out / "runs" / variant.folder / f"seed{seed}" / "wall_time_s.txt" for seed in TRAIN_SEEDS[:n_seeds]
-    ]
+    walls = [out / "runs" / variant.folder / f"seed{seed}" / "wall_time_s.txt" for seed in seeds]
     if results is None or not all(w.is_file() for w in walls):
         return None
     runs = [
         {"seed": seed, "summary": res["summary"], "train_wall_s": float(wall.read_text())}
-        for seed, res, wall in zip(TRAIN_SEEDS, results, walls, strict=False)
+        for seed, res, wall in zip(seeds, results, walls, strict=True)
     ]
     return {"kind": "learned", "seeds": SeedSummary([rate_of(r) for r in results]), "runs": runs}
 

@@ -143,7 +143,8 @@ class Seq2SeqConfig(PreTrainedConfig):
             reading's white noise into an offset of the whole exploration (measured: -4 points under the
             `noise` factor on the door); the mean of k readings divides it by sqrt(k). They must be taken
             before the first touch: the earliest contact in the recorded demonstrations is at step 9
-            (door) and 10 (snap-on), so k <= 5 leaves margin. Ignored with "absolute".
+            (door) and 10 (snap-on), so k <= 5 leaves margin. With "absolute" it only sets the start
+            reading the wrench-scale augmentation scales about (augment_wrench_scale).
         augment_wrench_bias, augment_wrench_noise: training-time augmentation of the exploration wrench,
             (force N, torque N m): a constant offset per sample drawn N(0, sigma) per axis, and white noise
             N(0, sigma) per step and axis, in physical units (converted with the wrench's standardisation
