@@ -6,7 +6,8 @@ clean they need it.
 
 Reads the evaluations experiments/table.py left in `--out` (`evals/<variant>/seed*`), evaluates each of
 those checkpoints (`runs/<variant>/seed*/checkpoints/last/pretrained_model`) on the same `--episodes`
-held-out episodes under two conditions, and writes `touch_ablation.md`, `.json` and `.png` into `--out`:
+held-out episodes under two conditions, and writes `touch_ablation.md`, `.json` and `.png` into `--out`
+(`touch_ablation_<tag>.*` with `--tag`, for a second table of other variants beside the first):
 
 | condition | what the policy sees |
 |---|---|
@@ -58,7 +59,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--variants", default="", help="comma-separated variant names (default: every one found)")
+    ap.add_argument("--tag", default="", help="write touch_ablation_<tag>.* (default: touch_ablation.*)")
     args = ap.parse_args(argv)
+    if args.tag and not args.tag.replace("_", "").replace("-", "").isalnum():
+        raise SystemExit(f"--tag {args.tag!r}: expected letters, digits, '-' or '_' (it names files)")
     variants = learned_variants(args.out, args.seeds)
     if args.variants:
         wanted = [v.strip() for v in args.variants.split(",") if v.strip()]
@@ -106,9 +110,10 @@ def write(args: argparse.Namespace, rows: dict[str, dict[str, SeedSummary]], cle
         lines.append(f"| {name} | " + " | ".join(row[c].markdown() for c in conds) + " |")
         out["rows"][name] = {c: row[c].to_json() for c in conds}
     out["expert"] = {"clean": clean.rate, "noise": noise.rate}
-    (args.out / "touch_ablation.md").write_text("\n".join(lines) + "\n")
-    (args.out / "touch_ablation.json").write_text(json.dumps(out, indent=2))
-    plot(args.out / "touch_ablation.png", args.env, rows, conds)
+    stem = f"touch_ablation_{args.tag}" if args.tag else "touch_ablation"
+    (args.out / f"{stem}.md").write_text("\n".join(lines) + "\n")
+    (args.out / f"{stem}.json").write_text(json.dumps(out, indent=2))
+    plot(args.out / f"{stem}.png", args.env, rows, conds)
     print("\n".join(lines))
 
 
