@@ -113,11 +113,18 @@ def write(args: argparse.Namespace, rows: dict[str, dict[str, SeedSummary]], cle
     stem = f"touch_ablation_{args.tag}" if args.tag else "touch_ablation"
     (args.out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     (args.out / f"{stem}.json").write_text(json.dumps(out, indent=2))
-    plot(args.out / f"{stem}.png", args.env, rows, conds)
+    blind = args.out / "evals" / "blind" / "eval_info.json"  # experiments/table.py's blind-skill row
+    blind_rate = rate_of(json.loads(blind.read_text())).rate if blind.is_file() else None
+    plot(args.out / f"{stem}.png", args.env, rows, conds, blind_rate)
     print("\n".join(lines))
 
 
-def plot(path: Path, task: str, rows: dict[str, dict[str, SeedSummary]], conds: list[str]) -> None:
+def plot(
+    path: Path, task: str, rows: dict[str, dict[str, SeedSummary]], conds: list[str], blind: float | None
+) -> None:
+    """Bars per policy and condition (mean ± std over seeds); the blind skill's rate as a dashed line."""
+    import textwrap
+
     import matplotlib
 
     matplotlib.use("Agg")
@@ -126,12 +133,14 @@ def plot(path: Path, task: str, rows: dict[str, dict[str, SeedSummary]], conds: 
 
     x = np.arange(len(rows))
     width = 0.8 / len(conds)
-    fig, ax = plt.subplots(figsize=(1.6 * len(rows) + 2, 3.6))
+    fig, ax = plt.subplots(figsize=(1.6 * len(rows) + 2, 4.0))
     for k, cond in enumerate(conds):
         means = [100 * rows[n][cond].mean for n in rows]
         stds = [100 * rows[n][cond].std for n in rows]
         ax.bar(x + (k - (len(conds) - 1) / 2) * width, means, width, yerr=stds, capsize=3, label=cond)
-    ax.set_xticks(x, list(rows), fontsize=8)
+    if blind is not None:
+        ax.axhline(100 * blind, color="0.3", linestyle="--", linewidth=1, label="blind skill")
+    ax.set_xticks(x, [textwrap.fill(n, 18) for n in rows], fontsize=8)
     ax.set_ylabel("success (%), mean ± std over seeds")
     ax.set_ylim(0, 105)
     ax.set_title(f"{task}: touch ablation")
