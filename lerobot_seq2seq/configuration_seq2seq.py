@@ -160,7 +160,9 @@ class Seq2SeqConfig(PreTrainedConfig):
             randomization "gains" scales the impedance stiffness by U(0.8, 1.2), so the same exploration
             presses harder or softer). Default 0.15 (0.3.0; measured on the door, three seeds, the training
             config's 3,000 steps: every single factor within 1.5 points of the expert; docs/results.md,
-            "Robustness"); 0 disables it.
+            "Robustness"); 0 disables it. A side effect, measured: with it the policy also reads the
+            contact from the probe's pose, so that on the door it keeps ~95% with the wrench withheld
+            (without it ~4-12%; docs/results.md, "Touch ablation").
         observation_latency_steps: L, the known latency of the robot's observations in control steps (a
             run-time setting, not used in training; take it from the sensing pipeline's data sheet or a
             measurement: a ROS pipeline feeding a 10 Hz loop is typically 1). The policy reads the
