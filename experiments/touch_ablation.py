@@ -91,11 +91,19 @@ def main(argv: list[str] | None = None) -> int:
     expert_clean = json.loads((args.out / "evals" / "expert" / "eval_info.json").read_text())
     expert_noise = evaluated("expert", args.env, args.out / "touch" / "expert" / "noise", args.episodes,
                              randomize="noise")  # fmt: skip
-    write(args, rows, rate_of(expert_clean), rate_of(expert_noise))
+    blind = args.out / "evals" / "blind" / "eval_info.json"  # experiments/table.py's blind-skill row
+    blind_rate = rate_of(json.loads(blind.read_text())).rate if blind.is_file() else None
+    write(args, rows, rate_of(expert_clean), rate_of(expert_noise), blind_rate)
     return 0
 
 
-def write(args: argparse.Namespace, rows: dict[str, dict[str, SeedSummary]], clean: Any, noise: Any) -> None:
+def write(
+    args: argparse.Namespace,
+    rows: dict[str, dict[str, SeedSummary]],
+    clean: Any,
+    noise: Any,
+    blind: float | None,
+) -> None:
     conds = ["clean", *CONDITIONS]
     lines = [
         f"# Touch ablation on {args.env}: {args.episodes} held-out episodes per cell, mean ± std over "
@@ -113,9 +121,7 @@ def write(args: argparse.Namespace, rows: dict[str, dict[str, SeedSummary]], cle
     stem = f"touch_ablation_{args.tag}" if args.tag else "touch_ablation"
     (args.out / f"{stem}.md").write_text("\n".join(lines) + "\n")
     (args.out / f"{stem}.json").write_text(json.dumps(out, indent=2))
-    blind = args.out / "evals" / "blind" / "eval_info.json"  # experiments/table.py's blind-skill row
-    blind_rate = rate_of(json.loads(blind.read_text())).rate if blind.is_file() else None
-    plot(args.out / f"{stem}.png", args.env, rows, conds, blind_rate)
+    plot(args.out / f"{stem}.png", args.env, rows, conds, blind)
     print("\n".join(lines))
 
 
