@@ -94,6 +94,10 @@ VARIANTS: dict[str, Variant] = {
         # counts give each at least Seq2Seq's wall-clock budget (docs/results.md)
         Variant("ACT (LeRobot)", "act", steps=1500, scheduler=False),
         Variant("Diffusion (LeRobot)", "diffusion", steps=1000, scheduler=False),
+        # five times the steps (its cosine decay stretched with them): does it learn with more training?
+        Variant(
+            "Diffusion (LeRobot, 5000 steps)", "diffusion", (), "diffusion_5000", steps=5000, scheduler=False
+        ),
         # the sensor-zero options measured on the way to the 0.2.0 defaults (issue: robustness)
         Variant(
             "Seq2Seq (wrench from start)", "seq2seq", sensor_zero(wrench_reference="start"), "seq2seq_start"
