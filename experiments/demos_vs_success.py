@@ -220,7 +220,10 @@ def plot(path: Path, task: str, rows: list[dict[str, Any]]) -> None:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--env", default="door_open")
-    ap.add_argument("--demos", default="5,10,20,50,100,200", type=lambda s: [int(v) for v in s.split(",")])
+    ap.add_argument(
+        "--demos", default="5,10,20,50,100,200", type=lambda s: [int(v) for v in s.split(",") if v.strip()],
+        help="plain points: numbers of expert demonstrations ('': none, the DAgger runs only)",
+    )  # fmt: skip
     ap.add_argument(
         "--variants", default="Seq2Seq", type=lambda s: [v.strip() for v in s.split(",") if v.strip()],
         help="comma-separated variants of experiments/common.py, e.g. 'Seq2Seq,Seq2Seq-Oracle'; the DAgger "
