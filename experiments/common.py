@@ -96,7 +96,7 @@ VARIANTS: dict[str, Variant] = {
         Variant("Diffusion (LeRobot)", "diffusion", steps=1000, scheduler=False),
         # five times the steps (its cosine decay stretched with them): does it learn with more training?
         Variant(
-            "Diffusion (LeRobot, 5000 steps)", "diffusion", (), "diffusion_5000", steps=5000, scheduler=False
+            "Diffusion (LeRobot; 5000 steps)", "diffusion", (), "diffusion_5000", steps=5000, scheduler=False
         ),
         # the sensor-zero options measured on the way to the 0.2.0 defaults (issue: robustness)
         Variant(
