@@ -104,6 +104,11 @@ class RLConfig:
     policy_noise: float = 0.2
     noise_clip: float = 0.5
     policy_delay: int = 2
+    # start-state curriculum (start "explored" only; envs.AgentObservation): over the first curriculum_steps
+    # interaction steps, the explored start also plays k ~ U{0..K} steps of the task's oracle skill expert,
+    # K falling linearly from curriculum_prefix to 0 (set at the start of every eval_every chunk); 0: off
+    curriculum_steps: int = 0
+    curriculum_prefix: int = 24  # K at step 0 (the door's and snap-on's skills take 29-39 steps)
     output_dir: str = "outputs/rl"
     threads: int = 1  # torch threads
     extra: dict[str, float] = field(default_factory=dict)  # free-form notes saved with the run
@@ -121,7 +126,8 @@ class RLConfig:
             "batch_size", "batch_episodes", "buffer_size", "hidden", "rnn_hidden", "policy_delay", "threads",
         )  # fmt: skip
         problems += [f"{k}={getattr(self, k)}, expected >= 1" for k in positive if getattr(self, k) < 1]
-        nonneg = ("seed", "eval_seed", "final_eval_seed", "demo_seed", "learning_starts", "demos")
+        nonneg = ("seed", "eval_seed", "final_eval_seed", "demo_seed", "learning_starts", "demos",
+                  "curriculum_steps", "curriculum_prefix")  # fmt: skip
         problems += [f"{k}={getattr(self, k)}, expected >= 0" for k in nonneg if getattr(self, k) < 0]
         if not 0.0 < self.gamma < 1.0:
             problems.append(f"gamma={self.gamma}, expected in (0, 1)")
@@ -137,6 +143,14 @@ class RLConfig:
             problems.append(
                 f"method {self.method} learns from demonstrations: demos={self.demos}, expected >= 1"
             )
+        if self.curriculum_steps > 0 and self.method in METHODS and self.start_mode != "explored":
+            problems.append(
+                f"curriculum_steps={self.curriculum_steps} needs start 'explored' (the skill expert plays "
+                f"from where the exploration ends), got start {self.start_mode!r}: set start=explored or "
+                "curriculum_steps=0"
+            )
+        if self.curriculum_steps > 0 and self.curriculum_prefix < 1:
+            problems.append(f"curriculum_prefix={self.curriculum_prefix}, expected >= 1 with a curriculum")
         if problems:
             raise ValueError("RLConfig: " + "; ".join(problems))
 
@@ -147,3 +161,9 @@ class RLConfig:
     @property
     def start_mode(self) -> str:
         return self.start if self.start is not None else self.spec.start
+
+    def skill_prefix_at(self, steps: int) -> int:
+        """K of the start-state curriculum after `steps` interaction steps (0 once it has ended, or off)."""
+        if self.curriculum_steps == 0:
+            return 0
+        return round(self.curriculum_prefix * max(0.0, 1.0 - steps / self.curriculum_steps))

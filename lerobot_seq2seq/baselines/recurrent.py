@@ -96,6 +96,11 @@ class RecurrentAgent:
         self._obs: np.ndarray | None = None  # (N, D)
         self.last_losses: dict[str, float] = {}
 
+    @property
+    def train_envs(self) -> list[Any]:
+        """The wrapped training envs (envs.AgentObservation)."""
+        return list(self.envs)
+
     # ---- acting ---------------------------------------------------------------------------------------
     def _reset_env(self, i: int) -> np.ndarray:
         seed, self._seeds[i] = self._seeds[i], None

@@ -14,7 +14,7 @@ from __future__ import annotations
 import csv
 import json
 import shutil
-from dataclasses import asdict
+from dataclasses import MISSING, asdict, fields
 from pathlib import Path
 from typing import Any, Final
 
@@ -43,10 +43,12 @@ def check_resumable(run: Path, cfg: RLConfig) -> None:
         )
     saved = json.loads((run / "run.json").read_text())
     now = asdict(cfg)
+    # a field the run's run.json lacks was added since: the run was trained with its default
+    defaults = {f.name: f.default for f in fields(RLConfig) if f.default is not MISSING}
     diff = [
-        f"{k}: run {saved.get(k)!r}, now {now[k]!r}"
+        f"{k}: run {saved.get(k, defaults.get(k))!r}, now {now[k]!r}"
         for k in now
-        if k not in MAY_CHANGE and saved.get(k) != now[k]
+        if k not in MAY_CHANGE and saved.get(k, defaults.get(k)) != now[k]
     ]
     if diff:
         raise ValueError(f"{run} was trained with another config ({'; '.join(diff)}): resume it with its own")

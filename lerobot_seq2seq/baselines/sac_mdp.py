@@ -64,6 +64,11 @@ class SB3SacAgent:
     def steps(self) -> int:
         return int(self.model.num_timesteps)
 
+    @property
+    def train_envs(self) -> list[Any]:
+        """The wrapped training envs (envs.AgentObservation), in the vector env's order."""
+        return list(self.vec.envs)
+
     def learn(self, steps: int, callback: Any = None) -> None:
         self.model.learn(
             total_timesteps=steps, reset_num_timesteps=False, progress_bar=False, callback=callback

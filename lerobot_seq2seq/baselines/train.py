@@ -97,9 +97,15 @@ def train(cfg: RLConfig, resume: bool = False) -> dict[str, Any]:
 
     while agent.steps < cfg.total_steps:
         chunk = min(cfg.eval_every - agent.steps % cfg.eval_every, cfg.total_steps - agent.steps)
+        prefix = cfg.skill_prefix_at(agent.steps)  # the start-state curriculum's K for this chunk
+        for env in agent.train_envs:
+            env.skill_prefix_max, env.prefix_steps = prefix, 0
         agent.learn(chunk)
         wall = train_wall()
-        extra = {"wall_s": wall, "updates": _updates(agent)}
+        extra: dict[str, Any] = {"wall_s": wall, "updates": _updates(agent)}
+        if cfg.curriculum_steps:  # K and the skill-expert steps its starts played (not interaction steps)
+            extra["skill_prefix_max"] = prefix
+            extra["expert_prefix_steps"] = sum(int(env.prefix_steps) for env in agent.train_envs)
         save_checkpoint(ckpt, cfg, agent, agent.steps, extra)
         te = time.perf_counter()
         out = evaluate_checkpoint(ckpt, cfg, cfg.eval_episodes, cfg.eval_seed, None)
