@@ -13,8 +13,8 @@ import pytest
 
 # LeRobot loads a dataset through datasets.Dataset.from_parquet, which writes an Arrow copy of each parquet
 # file into HF_DATASETS_CACHE (~/.cache/huggingface/datasets by default) and never removes it. The suite
-# records and loads hundreds of small datasets in temporary folders; in the user's cache their copies would
-# outlive them, run after run, until the disk is full. They go to a folder of the session's own instead,
+# loads its small datasets from temporary folders (166 Arrow files, 19 MB a run, measured); in the user's
+# cache they would outlive those folders, run after run. They go to a folder of the session's own instead,
 # removed when the session ends (subprocesses such as lerobot-train inherit the variable).
 if "datasets" in sys.modules:  # too late: the cache folder was read already
     raise RuntimeError("tests/conftest.py: `datasets` was imported before the test session set its cache")
