@@ -63,21 +63,29 @@ def plot_curves(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
-    for label, path in curves:
+    many = len(curves) > 6  # the legend beside the axes, not over the curves; 20 colours past 10 curves
+    fig, ax = plt.subplots(figsize=(8.6 if many else 6.4, 4.0), dpi=120)
+    cmap = plt.get_cmap("tab20" if len(curves) > 10 else "tab10")
+    palette = [cmap(j) for j in range(cmap.N)]
+    for i, (label, path) in enumerate(curves):
         pts = read_curve(path)
         if not pts:
             continue
         x = [p.interaction_steps for p in pts]
-        ax.plot(x, [100 * p.success_rate for p in pts], marker="o", ms=3, label=label)
-        ax.fill_between(x, [100 * p.ci95_low for p in pts], [100 * p.ci95_high for p in pts], alpha=0.2)
+        color = palette[i % len(palette)]
+        ax.plot(x, [100 * p.success_rate for p in pts], marker="o", ms=3, label=label, color=color)
+        lo, hi = [100 * p.ci95_low for p in pts], [100 * p.ci95_high for p in pts]
+        ax.fill_between(x, lo, hi, alpha=0.2, color=color)
     if logx:
         ax.set_xscale("log")
     ax.set_xlabel("interaction steps")
     ax.set_ylabel("success (%)")
     ax.set_ylim(-2, 102)
     ax.grid(alpha=0.3)
-    ax.legend(loc="best", fontsize=8)
+    if many:
+        ax.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize=8)
+    else:
+        ax.legend(loc="best", fontsize=8)
     if title:
         ax.set_title(title)
     fig.tight_layout()
