@@ -28,7 +28,7 @@ class AgentObservation(gym.Wrapper):
     skill expert (the harness's generator continued, as run_expert_episode does), so the agent starts closer
     to success; k = 0 is the plain explored start. A prefix that ends the episode (the expert succeeded within
     k steps) is dropped: the episode is reset with the same seed and starts after the exploration.
-    `prefix_steps` counts the expert's skill steps played so (not the agent's interaction steps)."""
+    `prefix_steps` counts the skill-expert steps its resets played (not the agent's interaction steps)."""
 
     def __init__(self, env: gym.Env, oracle: bool, explored_start: bool = False) -> None:
         super().__init__(env)
