@@ -11,6 +11,7 @@ import pytest
 
 from lerobot_seq2seq.baselines.config import RLConfig
 from lerobot_seq2seq.baselines.envs import make_train_env
+from lerobot_seq2seq.baselines.features import agent_features
 from lerobot_seq2seq.baselines.resume import check_resumable
 from lerobot_seq2seq.baselines.train import train
 
@@ -39,8 +40,10 @@ def _expected_prefix(seed: int, k_max: int) -> tuple[int, np.ndarray | None]:
     played = play_expert(env, spec.make_exploration(), obs, info, rng, 10**9)
     k = int(rng.integers(0, k_max + 1))
     skill = play_expert(env, spec.make_skill(), played.obs, played.info, rng, k)
-    wrapped = make_train_env("door_open", oracle=True, start="explored")
-    return k, wrapped._features(skill.obs, skill.info) if not skill.terminated else None
+    if skill.terminated:
+        return k, None
+    state = np.asarray(skill.obs, dtype=np.float32)
+    return k, agent_features(state, skill.info, True, spec.hidden_low, spec.hidden_high)
 
 
 def test_an_explored_start_plays_k_steps_of_the_skill_expert() -> None:
