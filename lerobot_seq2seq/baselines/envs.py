@@ -68,7 +68,9 @@ class AgentObservation(gym.Wrapper):
                 obs, info = played.obs, played.info
         return self._features(obs, info), info
 
-    def _explored(self, base: int | None, options: dict[str, Any] | None) -> Any:
+    def _explored(
+        self, base: int | None, options: dict[str, Any] | None
+    ) -> tuple[Any, dict[str, Any], np.random.Generator]:
         """Reset (seed `base`, or one drawn from the env's generator) and play the task's exploration
         expert; (obs, info, its generator) where it ends."""
         from sim_envs.experts.episode import play_expert
