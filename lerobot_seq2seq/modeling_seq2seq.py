@@ -248,8 +248,8 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
                     f"episode table; the metadata of {dataset_meta.root} has none (meta/stats.json): was the "
                     "dataset finalized?"
                 )
-            # The wrench's scale in the preprocessor (std + eps: physical augmentation -> model units); a
-            # checkpoint's own value, when it has one, replaces it when its weights are loaded.
+            # The wrench's scale in the preprocessor (std + eps: physical augmentation -> model units). Only
+            # training uses it, so a checkpoint fine-tuned here keeps this dataset's (_keep_own_state_map).
             std = np.asarray(stats[schema.OBS_STATE]["std"], dtype=np.float32).reshape(-1)
             self.model.wrench_scale.copy_(torch.from_numpy(std[: schema.WRENCH_DIM] + 1e-8))
             self._table, kept = EpisodeTable.from_dataset(
@@ -284,7 +284,8 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
             self.state_scale.copy_(1.0 / (ends[1] - ends[0]))
             self.state_loc.copy_(-ends[0] * self.state_scale)
             # The preprocessor follows this dataset's statistics even when a checkpoint is fine-tuned on it
-            # (lerobot-train gives it them), so its map back must too, not the checkpoint's.
+            # (lerobot-train gives it them), so its map back and the augmentation's wrench scale must too,
+            # not the checkpoint's.
             self.register_load_state_dict_pre_hook(self._keep_own_state_map)
         self._generator = torch.Generator().manual_seed(config.bank_seed)
         self.reset()
@@ -292,8 +293,13 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
     def _keep_own_state_map(
         self, module: nn.Module, state_dict: dict[str, Tensor], prefix: str, *_: Any
     ) -> None:
-        for name in ("state_loc", "state_scale"):
-            state_dict[prefix + name] = getattr(self, name).clone()
+        own = {
+            "state_loc": self.state_loc,
+            "state_scale": self.state_scale,
+            "model.wrench_scale": self.model.wrench_scale,
+        }
+        for name, value in own.items():
+            state_dict[prefix + name] = value.clone()
 
     def get_optim_params(self) -> Any:
         return self.parameters()

@@ -81,7 +81,10 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--overwrite", action="store_true")
     r.add_argument("--keep-failed", action="store_true", help="keep the agent's failed episodes too")
     g = sub.add_parser("plot", help="success against interaction steps, from curve CSVs")
-    g.add_argument("--curve", action="append", required=True, metavar="LABEL=CSV")
+    g.add_argument(
+        "--curve", action="append", required=True, metavar="LABEL=CSV",
+        help="one curve; repeat a label once per training seed to draw their mean with the seeds' range",
+    )  # fmt: skip
     g.add_argument("--png", required=True)
     g.add_argument("--title", default="")
     g.add_argument("--logx", action="store_true", help="log-scale steps (imitation and RL curves together)")

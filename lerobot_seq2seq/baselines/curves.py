@@ -52,29 +52,69 @@ def read_curve(path: str | Path) -> list[CurvePoint]:
     ]
 
 
+@dataclass(frozen=True)
+class SeedMean:
+    """Training seeds' curves of one method at the steps every seed reached: success rates (0-1)."""
+
+    steps: list[int]
+    mean: list[float]
+    low: list[float]  # the lowest seed's rate
+    high: list[float]  # the highest seed's
+    seeds: int
+
+
+def seed_mean(label: str, curves: Sequence[Sequence[CurvePoint]]) -> SeedMean:
+    """The mean over training seeds at the interaction steps all `curves` share, and the seeds' range (the
+    spread of training, not a sampling interval: each point is already a mean over episodes)."""
+    shared = sorted(set.intersection(*({p.interaction_steps for p in c} for c in curves)))
+    if not shared:
+        lengths = ", ".join(
+            f"{c[0].interaction_steps}-{c[-1].interaction_steps}" if c else "empty" for c in curves
+        )
+        raise ValueError(
+            f"--curve {label!r}: its {len(curves)} curves (one per training seed) share no evaluation step "
+            f"(steps {lengths}); give a label once per seed of the same schedule, or different labels"
+        )
+    rates = [{p.interaction_steps: p.success_rate for p in c} for c in curves]
+    per_step = [[r[x] for r in rates] for x in shared]
+    return SeedMean(
+        shared, [sum(v) / len(v) for v in per_step], [min(v) for v in per_step], [max(v) for v in per_step],
+        len(curves),
+    )  # fmt: skip
+
+
 def plot_curves(
     curves: Sequence[tuple[str, str | Path]], png: str | Path, title: str = "", logx: bool = False
 ) -> Path:
-    """Success (%) against interaction steps, one line per (label, csv), the 95% Wilson band shaded; `logx`
-    for curves whose steps differ by orders of magnitude (imitation from a few thousand steps, RL from
-    hundreds of thousands)."""
+    """Success (%) against interaction steps, one line per label, from (label, csv) pairs; `logx` for
+    curves whose steps differ by orders of magnitude (imitation from a few thousand steps, RL from hundreds
+    of thousands). A label given once is one run with its 95% Wilson band shaded; a label given for several
+    CSVs (one per training seed) is their mean (`seed_mean`) with the seeds' range shaded."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    many = len(curves) > 6  # the legend beside the axes, not over the curves; 20 colours past 10 curves
+    groups: dict[str, list[list[CurvePoint]]] = {}
+    for label, path in curves:
+        groups.setdefault(label, []).append(read_curve(path))
+    lines = [(label, runs) for label, runs in groups.items() if any(runs)]
+    many = len(lines) > 6  # the legend beside the axes, not over the curves; 20 colours past 10 curves
     fig, ax = plt.subplots(figsize=(8.6 if many else 6.4, 4.0), dpi=120)
-    cmap = plt.get_cmap("tab20" if len(curves) > 10 else "tab10")
+    cmap = plt.get_cmap("tab20" if len(lines) > 10 else "tab10")
     palette = [cmap(j) for j in range(cmap.N)]
-    for i, (label, path) in enumerate(curves):
-        pts = read_curve(path)
-        if not pts:
-            continue
-        x = [p.interaction_steps for p in pts]
+    for i, (label, runs) in enumerate(lines):
         color = palette[i % len(palette)]
-        ax.plot(x, [100 * p.success_rate for p in pts], marker="o", ms=3, label=label, color=color)
-        lo, hi = [100 * p.ci95_low for p in pts], [100 * p.ci95_high for p in pts]
+        if len(runs) == 1:
+            pts = runs[0]
+            x = [p.interaction_steps for p in pts]
+            ax.plot(x, [100 * p.success_rate for p in pts], marker="o", ms=3, label=label, color=color)
+            lo, hi = [100 * p.ci95_low for p in pts], [100 * p.ci95_high for p in pts]
+        else:
+            m = seed_mean(label, runs)
+            x, name = m.steps, f"{label} (mean of {m.seeds} seeds, their range shaded)"
+            ax.plot(x, [100 * v for v in m.mean], marker="o", ms=3, label=name, color=color)
+            lo, hi = [100 * v for v in m.low], [100 * v for v in m.high]
         ax.fill_between(x, lo, hi, alpha=0.2, color=color)
     if logx:
         ax.set_xscale("log")

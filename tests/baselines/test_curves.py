@@ -6,8 +6,10 @@ import math
 import sys
 from pathlib import Path
 
+import pytest
+
 from lerobot_seq2seq.baselines.cli import main as rl_main
-from lerobot_seq2seq.baselines.curves import read_curve
+from lerobot_seq2seq.baselines.curves import read_curve, seed_mean
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "experiments"))
 
@@ -43,3 +45,29 @@ def test_imitation_points_become_curves_the_rl_plot_reads(tmp_path: Path) -> Non
         ["plot", "--logx", "--png", str(png), "--curve", f"Seq2Seq={paths[0]}", f"--curve=SAC={rl}"]
     )
     assert code == 0 and png.stat().st_size > 10_000
+
+
+def _curve(path: Path, points: list[tuple[int, float]]) -> Path:
+    lines = ["interaction_steps,success_rate,ci95_low,ci95_high,episodes,wall_s"]
+    lines += [f"{x},{r},0.0,1.0,30,1.0" for x, r in points]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_a_label_repeated_per_training_seed_is_drawn_as_their_mean_and_range(tmp_path: Path) -> None:
+    seeds = [
+        _curve(tmp_path / "s0.csv", [(10, 0.0), (20, 0.5), (30, 0.9)]),
+        _curve(tmp_path / "s1.csv", [(10, 0.2), (20, 0.1), (30, 0.3), (40, 0.4)]),  # a longer run
+        _curve(tmp_path / "s2.csv", [(10, 0.1), (20, 0.3), (30, 0.0)]),
+    ]
+    m = seed_mean("SAC", [read_curve(p) for p in seeds])
+    assert m.steps == [10, 20, 30] and m.seeds == 3  # only the steps every seed reached
+    assert m.mean == pytest.approx([0.1, 0.3, 0.4])
+    assert m.low == [0.0, 0.1, 0.0] and m.high == [0.2, 0.5, 0.9]
+    png = tmp_path / "seeds.png"
+    args = ["plot", "--png", str(png)] + [f"--curve=SAC={p}" for p in seeds] + [f"--curve=one={seeds[0]}"]
+    assert rl_main(args) == 0 and png.stat().st_size > 10_000
+    late = _curve(tmp_path / "late.csv", [(50, 0.5)])
+    with pytest.raises(ValueError, match="share no evaluation step"):
+        seed_mean("SAC", [read_curve(seeds[0]), read_curve(late)])
+    assert rl_main(["plot", "--png", str(png), f"--curve=SAC={seeds[0]}", f"--curve=SAC={late}"]) != 0

@@ -128,14 +128,18 @@ def test_homing_gives_up_after_max_homing_steps_and_old_checkpoints_do_not_home(
 
 def test_fine_tuning_keeps_the_new_datasets_map_and_the_checkpoints_bank(synthetic_root, distinct_root):
     """lerobot-train fine-tuning a checkpoint on another dataset standardises with that dataset's statistics:
-    the map back to physical units must be that dataset's, the bank (and its starts) the checkpoint's."""
+    the map back to physical units and the augmentation's wrench scale must be that dataset's, the bank (and
+    its starts) the checkpoint's."""
     old, _, _ = build(small_config(), synthetic_root)
     new, _, _ = build(small_config(exploration_bank_size=len(old.bank_lengths)), distinct_root)
     own_loc, own_scale = new.state_loc.clone(), new.state_scale.clone()
+    own_wrench = new.model.wrench_scale.clone()  # the augmentation's physical -> standardised wrench
     assert not torch.allclose(own_scale, old.state_scale)  # the fixtures' statistics differ
+    assert not torch.allclose(own_wrench, old.model.wrench_scale)
     old.bank_start.add_(1.0)
     new.load_state_dict(old.state_dict())
     assert torch.equal(new.state_loc, own_loc) and torch.equal(new.state_scale, own_scale)
+    assert torch.equal(new.model.wrench_scale, own_wrench)
     assert torch.equal(new.bank_start, old.bank_start) and torch.equal(new.bank_actions, old.bank_actions)
 
 
