@@ -71,3 +71,18 @@ def test_a_label_repeated_per_training_seed_is_drawn_as_their_mean_and_range(tmp
     with pytest.raises(ValueError, match="share no evaluation step"):
         seed_mean("SAC", [read_curve(seeds[0]), read_curve(late)])
     assert rl_main(["plot", "--png", str(png), f"--curve=SAC={seeds[0]}", f"--curve=SAC={late}"]) != 0
+
+
+def test_the_rl_figures_are_drawn_from_curves_kept_in_docs(tmp_path: Path) -> None:
+    """experiments/rl_figures.py redraws docs' RL figures and Fig. 5 from docs/ alone: every curve it lists
+    is there, each method's seeds share their schedule, and a missing curve is named."""
+    import rl_figures
+
+    rl_figures.main(["--out", str(tmp_path)])
+    names = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert names == ["door_open.png", "fig5_door_open.png", "fig5_snap_on.png", "snap_on.png"]
+    assert all(len(files) in (1, 3) for task in rl_figures.RL_CURVES.values() for files in task.values())
+    empty = tmp_path / "empty"
+    (empty / "docs").mkdir(parents=True)
+    with pytest.raises(SystemExit, match=r"door_open_rmf_sac_200k_seed1\.csv"):
+        rl_figures.main(["--root", str(empty), "--out", str(tmp_path)])
