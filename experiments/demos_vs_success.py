@@ -7,13 +7,13 @@ seeds.
 
 Plain: nested datasets (demonstrations with recording seeds 0..n-1, so each holds the smaller ones), each of
 `--variants` (experiments/common.py; default Seq2Seq) trained on each for each training seed, evaluated on
-`--eval-episodes`
-held-out episodes. Interaction steps of a plain point: the env steps of its n expert episodes. DAgger: one
-`seq2seq-dagger` run per training seed (5 expert demonstrations, then the policy explores, plans, and the
-expert corrects its failed skills, up to `--max-demos`, stopping after 10 consecutive successes), collection
-only; its dataset is then trained exactly like a plain point (the same steps, seed and code), so the two
-differ only in their data ("dagger"), and the run's own last fine-tuned checkpoint is evaluated too
-("dagger (last fine-tune)"); `dagger_state.json` gives demos and interaction steps.
+`--eval-episodes` held-out episodes. Interaction steps of a plain point: the env steps of its n expert
+episodes. DAgger: one `seq2seq-dagger` run per training seed (5 expert demonstrations, then the policy
+explores, plans, and the expert corrects its failed skills, up to `--max-demos`, stopping after 10
+consecutive successes), collection only, by the first of `--variants`; its dataset is then trained as each
+variant exactly like a plain point (the same steps, seed and code), so the two differ only in their data
+("dagger"), and the run's own last fine-tuned checkpoint is evaluated too ("dagger (last fine-tune)");
+`dagger_state.json` gives demos and interaction steps.
 
 Writes `demos_vs_success.csv` (method, variant, demos, training seed, interaction steps, successes, episodes,
 Wilson interval) and `demos_vs_success.png` (success against demonstrations and against interaction steps,
@@ -90,11 +90,11 @@ def plain(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
 
 def dagger(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
     """One seq2seq-dagger run per training seed (collection only: `--final-steps 0`; its policy is the first
-    of `--variants`: config and overrides), then its dataset
-    trained exactly like a plain point (same steps, seed and code: `trained`), so that the two differ only
-    in their data; the run's last fine-tuned checkpoint is evaluated too ("dagger (last fine-tune)")."""
+    of `--variants`: config and overrides), then its dataset trained as each of `--variants` exactly like a
+    plain point (same steps, seed and code: `trained`), so that the two differ only in their data; the run's
+    last fine-tuned checkpoint is evaluated too ("dagger (last fine-tune)", the collecting variant)."""
     rows = []
-    v = VARIANTS[args.variants[0]]  # the DAgger data are trained as the first variant
+    collector = VARIANTS[args.variants[0]]  # the policy that explores, plans and is corrected
     for seed in TRAIN_SEEDS[: args.dagger_seeds]:
         run = out / "dagger" / f"seed{seed}"
         state = run / "output" / "dagger_state.json"
@@ -105,21 +105,23 @@ def dagger(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
                    "--max-demos", str(args.max_demos), "--finetune-steps", str(args.finetune_steps),
                    "--initial-steps", str(args.steps), "--final-steps", "0", f"--seed={seed}",
                    "--no-progress", "--no-validate", *(["--resume"] if state.is_file() else []),
-                   # the collecting policy is the same variant as the one its data are trained as
-                   "--config", str(config_for(args.env, v.config)), *v.overrides]  # fmt: skip
+                   "--config", str(config_for(args.env, collector.config)), *collector.overrides]  # fmt: skip
             log(f"DAgger seed {seed}: {' '.join(cmd)}")
             subprocess.run(cmd, check=True)
         st = json.loads(state.read_text())
         steps = int(st["interaction_steps"])
         last = rate_of(evaluated(Path(st["checkpoint"]), args.env, run / "eval", args.eval_episodes))
-        rows.append(point("dagger (last fine-tune)", v.name, st["demos"], seed, steps, last))
+        rows.append(point("dagger (last fine-tune)", collector.name, st["demos"], seed, steps, last))
         scratch = out / "dagger_scratch"
-        ckpt = trained(args.env, v, seed, run / "data", scratch, args.steps)
-        r = rate_of(
-            evaluated(ckpt, args.env, scratch / "evals" / v.folder / f"seed{seed}", args.eval_episodes)
-        )
-        rows.append(point("dagger", v.name, st["demos"], seed, steps, r))
-        log(f"DAgger seed {seed}: {st['demos']} demos, {steps} steps: {r} ({last} last fine-tune)")
+        for name in args.variants:
+            v = VARIANTS[name]
+            ckpt = trained(args.env, v, seed, run / "data", scratch, args.steps)
+            r = rate_of(
+                evaluated(ckpt, args.env, scratch / "evals" / v.folder / f"seed{seed}", args.eval_episodes)
+            )
+            rows.append(point("dagger", v.name, st["demos"], seed, steps, r))
+            log(f"DAgger seed {seed}, trained as {v.name}: {st['demos']} demos, {steps} steps: {r}")
+        log(f"DAgger seed {seed}: its last fine-tuned checkpoint {last}")
     return rows
 
 

@@ -47,6 +47,57 @@ def test_imitation_points_become_curves_the_rl_plot_reads(tmp_path: Path) -> Non
     assert code == 0 and png.stat().st_size > 10_000
 
 
+def test_dagger_data_are_collected_once_and_trained_as_every_variant(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Fig. 8a's DAgger points for Seq2Seq and the Oracle: one collection per seed (by the first variant),
+    its dataset trained and evaluated as each variant; a finished collection is not run again."""
+    import argparse
+    import json
+
+    for seed in (1000, 1001):
+        out = tmp_path / "dagger" / f"seed{seed}" / "output"
+        out.mkdir(parents=True)
+        state = {"stop_reason": "max_demos", "demos": 20 + seed - 1000, "interaction_steps": 1600 + seed,
+                 "checkpoint": str(out / "ckpt")}  # fmt: skip
+        (out / "dagger_state.json").write_text(json.dumps(state))
+    trained: list[tuple[str, int, str]] = []
+
+    def fake_trained(task: str, v: object, seed: int, data: Path, out: Path, steps: int) -> Path:
+        trained.append((v.name, seed, data.parent.name))  # type: ignore[attr-defined]
+        return out / v.folder / str(seed)  # type: ignore[attr-defined]
+
+    def fake_evaluated(ckpt: Path, task: str, out: Path, episodes: int) -> dict:
+        return {"successes": 150 if "oracle" in str(ckpt) else 100, "episodes": 200}
+
+    def no_collection(*a: object, **k: object) -> None:
+        raise AssertionError("a finished DAgger run was collected again")
+
+    monkeypatch.setattr(demos_vs_success, "trained", fake_trained)
+    monkeypatch.setattr(demos_vs_success, "evaluated", fake_evaluated)
+    monkeypatch.setattr(demos_vs_success, "rate_of", lambda r: _Rate(r["successes"], r["episodes"]))
+    monkeypatch.setattr(demos_vs_success.subprocess, "run", no_collection)
+    args = argparse.Namespace(env="door_open", variants=["Seq2Seq", "Seq2Seq-Oracle"], dagger_seeds=2,
+                              max_demos=50, finetune_steps=200, steps=1500, eval_episodes=200)  # fmt: skip
+    rows = demos_vs_success.dagger(args, tmp_path)
+    assert trained == [("Seq2Seq", 1000, "seed1000"), ("Seq2Seq-Oracle", 1000, "seed1000"),
+                       ("Seq2Seq", 1001, "seed1001"), ("Seq2Seq-Oracle", 1001, "seed1001")]  # fmt: skip
+    got = [(r["method"], r["variant"], r["demos"], r["interaction_steps"], r["successes"]) for r in rows]
+    assert got == [
+        ("dagger (last fine-tune)", "Seq2Seq", 20, 2600, 100),
+        ("dagger", "Seq2Seq", 20, 2600, 100),
+        ("dagger", "Seq2Seq-Oracle", 20, 2600, 150),
+        ("dagger (last fine-tune)", "Seq2Seq", 21, 2601, 100),
+        ("dagger", "Seq2Seq", 21, 2601, 100),
+        ("dagger", "Seq2Seq-Oracle", 21, 2601, 150),
+    ]
+
+
+class _Rate:
+    def __init__(self, successes: int, n: int) -> None:
+        self.successes, self.n, self.rate, self.low, self.high = successes, n, successes / n, 0.0, 1.0
+
+
 def _curve(path: Path, points: list[tuple[int, float]]) -> Path:
     lines = ["interaction_steps,success_rate,ci95_low,ci95_high,episodes,wall_s"]
     lines += [f"{x},{r},0.0,1.0,30,1.0" for x, r in points]
