@@ -174,6 +174,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n", type=int, required=True, help="number of demonstrations (e.g. 5, 10, 20, 50)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--include-failed", action="store_true", help="draw from failed episodes too")
+    p.add_argument(
+        "--first", action="store_true",
+        help="the first N in recording order instead of a draw (a DAgger dataset after N demos)",
+    )  # fmt: skip
     _add_target(p)
     _add_context_flags(p)
 
@@ -280,7 +284,13 @@ def run(args: argparse.Namespace) -> int:
         from dataset_tools.subset import subset
 
         out = subset(
-            args.src, args.root, args.n, seed=args.seed, include_failed=args.include_failed, **_target(args)
+            args.src,
+            args.root,
+            args.n,
+            seed=args.seed,
+            include_failed=args.include_failed,
+            first=args.first,
+            **_target(args),
         )
         print(f"wrote {out}")
     elif cmd == "strip-context":

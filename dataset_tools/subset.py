@@ -1,4 +1,5 @@
-"""A new dataset of N demonstrations of another, chosen by seed (sample-efficiency experiments)."""
+"""A new dataset of N demonstrations of another, chosen by seed or the first N recorded (sample-efficiency
+experiments; a DAgger dataset as it stood after N demonstrations)."""
 
 from __future__ import annotations
 
@@ -30,12 +31,15 @@ def subset(
     overwrite: bool = False,
     include_failed: bool = False,
     repo_id: str | None = None,
+    first: bool = False,
 ) -> Path:
     """Write `n` episodes of `src`, drawn without replacement by `seed`, to `root` (streamed: one episode in
     memory at a time; the subset has no legacy `observation.context`, whatever the source has).
 
     Only successful episodes (the sidecar's `success`) are candidates unless `include_failed`. Reproducible
-    for (src, n, seed), and nested across n for one seed (see `choose`).
+    for (src, n, seed), and nested across n for one seed (see `choose`). `first`: the first `n` candidates
+    in recording order instead (`seed` unused): a dataset grown episode by episode, as `seq2seq-dagger`
+    grows one, as it stood after its `n`-th episode.
     """
     src, root = Path(src), Path(root)
     check_target(root.absolute(), overwrite)
@@ -55,7 +59,7 @@ def subset(
             ],
             "cannot subset",
         )
-    chosen = [candidates[k] for k in choose(len(candidates), n, seed)]
+    chosen = candidates[:n] if first else [candidates[k] for k in choose(len(candidates), n, seed)]
 
     def picked() -> Iterator[Episode]:
         for i, e in iter_episodes(src, chosen):
@@ -77,7 +81,8 @@ def subset(
             "created_by": "subset",
             "source": str(src),
             "n": n,
-            "seed": seed,
+            "seed": None if first else seed,
+            "first": first,
             "source_episodes": chosen,
             "source_info": src_info,
         },

@@ -20,7 +20,9 @@ Wilson interval) and `demos_vs_success.png` (success against demonstrations and 
 mean and spread over seeds), and the interaction-steps curves in the RL baselines' curve format
 (`curve_<method>_<variant>.csv`, lerobot_seq2seq/baselines/curves.py), so that `seq2seq-rl plot --logx` draws
 them with the RL curves on the same axes (the paper's Fig. 5): plain, one row per number of demonstrations
-(success pooled over the training seeds' episodes, with its Wilson interval); DAgger, one row per run.
+(success pooled over the training seeds' episodes, with its Wilson interval); DAgger the same, one row per
+number of demonstrations (the runs' last, and each of `--dagger-sizes`: a run's dataset as it stood after N
+demonstrations, its first N episodes, trained like the rest, and its fine-tuned checkpoint after N).
 Their `wall_s` is NaN: the imitation points' time is not measured on that axis. Resumable: finished steps
 are skipped.
 """
@@ -37,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from dataset_tools.subset import subset
 from lerobot_seq2seq.scripts.demo import config_for
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -47,6 +50,7 @@ from common import (
     add_training_arguments,
     dataset,
     evaluated,
+    last_checkpoint,
     log,
     rate_of,
     train_and_evaluate,
@@ -60,7 +64,7 @@ COLUMNS = ("method", "variant", "demos", "train_seed", "interaction_steps", "suc
 LABELS = {
     "plain": "expert demos",
     "dagger": "DAgger data, trained like the plain points",
-    "dagger (last fine-tune)": "DAgger, its last fine-tuned checkpoint",
+    "dagger (last fine-tune)": "DAgger, the fine-tuned checkpoint that collected it",
 }
 
 
@@ -109,20 +113,47 @@ def dagger(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
             log(f"DAgger seed {seed}: {' '.join(cmd)}")
             subprocess.run(cmd, check=True)
         st = json.loads(state.read_text())
-        steps = int(st["interaction_steps"])
-        last = rate_of(evaluated(Path(st["checkpoint"]), args.env, run / "eval", args.eval_episodes))
-        rows.append(point("dagger (last fine-tune)", collector.name, st["demos"], seed, steps, last))
-        scratch = out / "dagger_scratch"
-        for name in args.variants:
-            v = VARIANTS[name]
-            ckpt = trained(args.env, v, seed, run / "data", scratch, args.steps)
-            r = rate_of(
-                evaluated(ckpt, args.env, scratch / "evals" / v.folder / f"seed{seed}", args.eval_episodes)
+        sizes = [
+            (n, steps_after(st, n), run / f"data_first{n:03d}") for n in args.dagger_sizes if n < st["demos"]
+        ]
+        for n, steps, data in [*sizes, (st["demos"], int(st["interaction_steps"]), run / "data")]:
+            if data != run / "data" and not (data / "meta" / "info.json").is_file():
+                subset(run / "data", data, n, first=True, overwrite=True)  # the dataset after n demos
+            final = data == run / "data"
+            # the fine-tuned checkpoint that collected the data (after n demos: train/demos_NNN, dagger.py)
+            ckpt = (
+                Path(st["checkpoint"])
+                if final
+                else last_checkpoint(run / "output" / "train" / f"demos_{n:03d}")
             )
-            rows.append(point("dagger", v.name, st["demos"], seed, steps, r))
-            log(f"DAgger seed {seed}, trained as {v.name}: {st['demos']} demos, {steps} steps: {r}")
-        log(f"DAgger seed {seed}: its last fine-tuned checkpoint {last}")
+            ev = run / "eval" if final else run / f"eval_first{n:03d}"
+            last = rate_of(evaluated(ckpt, args.env, ev, args.eval_episodes))
+            rows.append(point("dagger (last fine-tune)", collector.name, n, seed, steps, last))
+            scratch = out / "dagger_scratch" if final else out / "dagger_scratch" / f"first{n:03d}"
+            for name in args.variants:
+                v = VARIANTS[name]
+                ckpt = trained(args.env, v, seed, data, scratch, args.steps)
+                r = rate_of(
+                    evaluated(
+                        ckpt, args.env, scratch / "evals" / v.folder / f"seed{seed}", args.eval_episodes
+                    )
+                )
+                rows.append(point("dagger", v.name, n, seed, steps, r))
+                log(f"DAgger seed {seed}, trained as {v.name}: {n} demos, {steps} steps: {r}")
+            log(f"DAgger seed {seed}: its fine-tuned checkpoint after {n} demos {last}")
     return rows
+
+
+def steps_after(state: dict[str, Any], n: int) -> int:
+    """Interaction steps a DAgger run (its `dagger_state.json`) had spent when its dataset held `n` demos."""
+    for e in state["log"]:
+        if int(e["demos"]) == n:
+            return int(e["interaction_steps"])
+    have = sorted(int(e["demos"]) for e in state["log"])
+    raise SystemExit(
+        f"--dagger-sizes {n}: the DAgger run logged datasets of {have[0]}-{have[-1]} demos, not {n}; "
+        f"expected sizes above --initial-explorations ({state.get('initial_explorations')})"
+    )
 
 
 def write_curves(out: Path, rows: list[dict[str, Any]]) -> list[Path]:
@@ -138,13 +169,10 @@ def write_curves(out: Path, rows: list[dict[str, Any]]) -> list[Path]:
         groups.setdefault((r["method"], r["variant"]), []).append(r)
     written = []
     for (method, variant), rs in groups.items():
-        if method.startswith("dagger"):  # one point per run
-            pooled = [[r] for r in sorted(rs, key=lambda r: int(r["interaction_steps"]))]
-        else:  # one point per number of demonstrations, the seeds' episodes pooled
-            by_n: dict[int, list[dict[str, Any]]] = {}
-            for r in rs:
-                by_n.setdefault(int(r["demos"]), []).append(r)
-            pooled = [by_n[n] for n in sorted(by_n)]
+        by_n: dict[int, list[dict[str, Any]]] = {}  # one point per number of demonstrations, seeds pooled
+        for r in rs:
+            by_n.setdefault(int(r["demos"]), []).append(r)
+        pooled = [by_n[n] for n in sorted(by_n)]
         points = []
         for group in pooled:
             sr = SuccessRate.of(
@@ -234,6 +262,10 @@ def main(argv: list[str] | None = None) -> int:
     add_training_arguments(ap)
     ap.add_argument("--dagger-seeds", type=int, default=3, help="DAgger runs (0: none)")
     ap.add_argument("--max-demos", type=int, default=50)
+    ap.add_argument(
+        "--dagger-sizes", default="", type=lambda s: [int(v) for v in s.split(",") if v.strip()],
+        help="also train each DAgger run's dataset as it stood after these numbers of demos, e.g. '10,20'",
+    )  # fmt: skip
     ap.add_argument("--finetune-steps", type=int, default=300)
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)

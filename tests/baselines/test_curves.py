@@ -34,8 +34,8 @@ def test_imitation_points_become_curves_the_rl_plot_reads(tmp_path: Path) -> Non
     assert [p.episodes for p in plain] == [400, 400]  # the seeds' episodes pooled
     assert plain[0].success_rate == 150 / 400 and plain[0].ci95_low < 0.375 < plain[0].ci95_high
     assert all(math.isnan(p.wall_s) for p in plain)  # not measured for imitation points
-    dagger = read_curve(tmp_path / "curve_dagger_seq2seq.csv")
-    assert [(p.interaction_steps, p.success_rate) for p in dagger] == [(1634, 0.62), (1700, 0.75)]
+    dagger = read_curve(tmp_path / "curve_dagger_seq2seq.csv")  # pooled per number of demos, like plain
+    assert [(p.interaction_steps, p.success_rate, p.episodes) for p in dagger] == [(1667, 274 / 400, 400)]
     rl = tmp_path / "rl.csv"
     rl.write_text(
         "interaction_steps,success_rate,ci95_low,ci95_high,episodes,wall_s\n10000,0.0,0.0,0.11,30,68.1\n"
@@ -51,46 +51,69 @@ def test_dagger_data_are_collected_once_and_trained_as_every_variant(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """Fig. 8a's DAgger points for Seq2Seq and the Oracle: one collection per seed (by the first variant),
-    its dataset trained and evaluated as each variant; a finished collection is not run again."""
+    its dataset, and the dataset as it stood after `--dagger-sizes` demos (its first N episodes), trained
+    and evaluated as each variant; the fine-tuned checkpoint after N is evaluated too; a finished
+    collection is not run again."""
     import argparse
     import json
 
     for seed in (1000, 1001):
         out = tmp_path / "dagger" / f"seed{seed}" / "output"
         out.mkdir(parents=True)
+        log = [{"demos": n, "interaction_steps": 70 * n + seed - 1000} for n in range(6, 21 + seed - 1000)]
         state = {"stop_reason": "max_demos", "demos": 20 + seed - 1000, "interaction_steps": 1600 + seed,
-                 "checkpoint": str(out / "ckpt")}  # fmt: skip
+                 "checkpoint": str(out / "ckpt"), "log": log}  # fmt: skip
         (out / "dagger_state.json").write_text(json.dumps(state))
     trained: list[tuple[str, int, str]] = []
+    subsets: list[tuple[str, str, int]] = []
+    evaluated: list[str] = []
 
     def fake_trained(task: str, v: object, seed: int, data: Path, out: Path, steps: int) -> Path:
-        trained.append((v.name, seed, data.parent.name))  # type: ignore[attr-defined]
+        trained.append((v.name, seed, data.name))  # type: ignore[attr-defined]
         return out / v.folder / str(seed)  # type: ignore[attr-defined]
 
     def fake_evaluated(ckpt: Path, task: str, out: Path, episodes: int) -> dict:
+        evaluated.append(str(ckpt.relative_to(tmp_path)))
         return {"successes": 150 if "oracle" in str(ckpt) else 100, "episodes": 200}
+
+    def fake_subset(src: Path, root: Path, n: int, first: bool, overwrite: bool) -> Path:
+        assert first and src.name == "data"
+        subsets.append((src.parent.name, root.name, n))
+        return root
 
     def no_collection(*a: object, **k: object) -> None:
         raise AssertionError("a finished DAgger run was collected again")
 
     monkeypatch.setattr(demos_vs_success, "trained", fake_trained)
     monkeypatch.setattr(demos_vs_success, "evaluated", fake_evaluated)
+    monkeypatch.setattr(demos_vs_success, "subset", fake_subset)
     monkeypatch.setattr(demos_vs_success, "rate_of", lambda r: _Rate(r["successes"], r["episodes"]))
     monkeypatch.setattr(demos_vs_success.subprocess, "run", no_collection)
     args = argparse.Namespace(env="door_open", variants=["Seq2Seq", "Seq2Seq-Oracle"], dagger_seeds=2,
-                              max_demos=50, finetune_steps=200, steps=1500, eval_episodes=200)  # fmt: skip
+                              max_demos=50, finetune_steps=200, steps=1500, eval_episodes=200,
+                              dagger_sizes=[10])  # fmt: skip
     rows = demos_vs_success.dagger(args, tmp_path)
-    assert trained == [("Seq2Seq", 1000, "seed1000"), ("Seq2Seq-Oracle", 1000, "seed1000"),
-                       ("Seq2Seq", 1001, "seed1001"), ("Seq2Seq-Oracle", 1001, "seed1001")]  # fmt: skip
+    assert subsets == [("seed1000", "data_first010", 10), ("seed1001", "data_first010", 10)]
+    assert trained == [
+        ("Seq2Seq", 1000, "data_first010"), ("Seq2Seq-Oracle", 1000, "data_first010"),
+        ("Seq2Seq", 1000, "data"), ("Seq2Seq-Oracle", 1000, "data"),
+        ("Seq2Seq", 1001, "data_first010"), ("Seq2Seq-Oracle", 1001, "data_first010"),
+        ("Seq2Seq", 1001, "data"), ("Seq2Seq-Oracle", 1001, "data"),
+    ]  # fmt: skip
+    assert "dagger/seed1000/output/train/demos_010/checkpoints/last/pretrained_model" in evaluated
     got = [(r["method"], r["variant"], r["demos"], r["interaction_steps"], r["successes"]) for r in rows]
-    assert got == [
+    assert got[:6] == [
+        ("dagger (last fine-tune)", "Seq2Seq", 10, 700, 100),
+        ("dagger", "Seq2Seq", 10, 700, 100),
+        ("dagger", "Seq2Seq-Oracle", 10, 700, 150),
         ("dagger (last fine-tune)", "Seq2Seq", 20, 2600, 100),
         ("dagger", "Seq2Seq", 20, 2600, 100),
         ("dagger", "Seq2Seq-Oracle", 20, 2600, 150),
-        ("dagger (last fine-tune)", "Seq2Seq", 21, 2601, 100),
-        ("dagger", "Seq2Seq", 21, 2601, 100),
-        ("dagger", "Seq2Seq-Oracle", 21, 2601, 150),
     ]
+    assert [g[2] for g in got[6:]] == [10, 10, 10, 21, 21, 21] and got[6][3] == 701
+    args.dagger_sizes = [5]  # the initial expert demos: no DAgger log entry holds 5
+    with pytest.raises(SystemExit, match="--dagger-sizes 5: the DAgger run logged datasets of 6-20 demos"):
+        demos_vs_success.dagger(args, tmp_path)
 
 
 class _Rate:

@@ -119,6 +119,22 @@ def test_subset_is_deterministic(dataset, tmp_path):
     assert main(["subset", str(dataset), "--n", "12", "--include-failed", "--root", str(tmp_path / "e")]) == 0
 
 
+def test_subset_first_keeps_the_first_n_in_recording_order(dataset, tmp_path):
+    """A DAgger dataset as it stood after N demonstrations: its first N successful episodes, in order."""
+    src = read_episodes(dataset)
+    ok = [e.seed for e in src if e.success]
+    out = tmp_path / "first"
+    assert main(["subset", str(dataset), "--n", "4", "--first", "--root", str(out)]) == 0
+    got = read_episodes(out)
+    assert [e.seed for e in got] == ok[:4]
+    for e, s in zip(got, (e for e in src if e.success), strict=False):
+        np.testing.assert_array_equal(e.states, s.states)
+    assert validate(out).ok
+    info = json.loads((out / schema.DATASET_SIDECAR).read_text())
+    assert info["first"] is True and info["seed"] is None
+    assert [e.seed for e in read_episodes(subset(dataset, tmp_path / "f6", 6, first=True))] == ok[:6]
+
+
 def test_push_pull_local_remote(dataset, tmp_path):
     remote = tmp_path / "remote"
     assert main(["push", str(dataset), "--repo-id", "me/door", "--remote-dir", str(remote)]) == 0
