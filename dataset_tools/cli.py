@@ -283,15 +283,8 @@ def run(args: argparse.Namespace) -> int:
     elif cmd == "subset":
         from dataset_tools.subset import subset
 
-        out = subset(
-            args.src,
-            args.root,
-            args.n,
-            seed=args.seed,
-            include_failed=args.include_failed,
-            first=args.first,
-            **_target(args),
-        )
+        out = subset(args.src, args.root, args.n, seed=args.seed, include_failed=args.include_failed,
+                     first=args.first, **_target(args))  # fmt: skip
         print(f"wrote {out}")
     elif cmd == "strip-context":
         from dataset_tools.strip_context import strip_context
