@@ -207,6 +207,7 @@ def plot(path: Path, task: str, rows: list[dict[str, Any]]) -> None:
         label = f"{variant} ({LABELS[method]})"
         if method.startswith("dagger"):  # one point per seed: its own number of demos and steps
             pts = [r for rs in by_n.values() for r in rs]
+            color = colors.setdefault(variant, f"C{len(colors)}")  # a variant without a plain curve: its own
             for ax, key in zip(axes, ("demos", "interaction_steps"), strict=True):
                 ax.scatter(
                     [r[key] for r in pts],
@@ -214,7 +215,7 @@ def plot(path: Path, task: str, rows: list[dict[str, Any]]) -> None:
                     marker="*" if method == "dagger" else "x",
                     s=60,
                     label=label,
-                    color=colors.get(variant),
+                    color=color,
                 )
             continue
         ns = sorted(by_n)

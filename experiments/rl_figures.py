@@ -42,8 +42,8 @@ RL_CURVES: dict[str, dict[str, list[str]]] = {
 }
 IMITATION: dict[str, dict[str, str]] = {
     "door_open": {
-        "Seq2Seq, expert demos": "docs/results/curves/door_open_plain_seq2seq.csv",
-        "Seq2Seq, DAgger data": "docs/results/curves/door_open_dagger_seq2seq.csv",
+        "Seq2Seq, expert demos": "docs/results/curves/door_open_030_plain_seq2seq.csv",
+        "Seq2Seq, DAgger data (to 50)": "docs/results/curves/door_open_030_dagger_seq2seq.csv",
     },
     "snap_on": {
         "Seq2Seq, expert demos": "docs/results/curves/snap_on_plain_seq2seq_absolute_wrench.csv",
