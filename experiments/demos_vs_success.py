@@ -113,23 +113,22 @@ def dagger(args: argparse.Namespace, out: Path) -> list[dict[str, Any]]:
             log(f"DAgger seed {seed}: {' '.join(cmd)}")
             subprocess.run(cmd, check=True)
         st = json.loads(state.read_text())
-        sizes = [
-            (n, steps_after(st, n), run / f"data_first{n:03d}") for n in args.dagger_sizes if n < st["demos"]
-        ]
-        for n, steps, data in [*sizes, (st["demos"], int(st["interaction_steps"]), run / "data")]:
+        # (demos, interaction steps, dataset, the fine-tuned checkpoint that had collected it, its eval, the
+        # scratch trainings' folder): each of --dagger-sizes (the dataset's first n episodes; the checkpoint
+        # after n demos, dagger.py's train/demos_NNN), then the whole run
+        points = [
+            (n, steps_after(st, n), run / f"data_first{n:03d}",
+             last_checkpoint(run / "output" / "train" / f"demos_{n:03d}"), run / f"eval_first{n:03d}",
+             out / "dagger_scratch" / f"first{n:03d}")
+            for n in args.dagger_sizes if n < st["demos"]
+        ]  # fmt: skip
+        points.append((st["demos"], int(st["interaction_steps"]), run / "data", Path(st["checkpoint"]),
+                       run / "eval", out / "dagger_scratch"))  # fmt: skip
+        for n, steps, data, ckpt, ev, scratch in points:
             if data != run / "data" and not (data / "meta" / "info.json").is_file():
                 subset(run / "data", data, n, first=True, overwrite=True)  # the dataset after n demos
-            final = data == run / "data"
-            # the fine-tuned checkpoint that collected the data (after n demos: train/demos_NNN, dagger.py)
-            ckpt = (
-                Path(st["checkpoint"])
-                if final
-                else last_checkpoint(run / "output" / "train" / f"demos_{n:03d}")
-            )
-            ev = run / "eval" if final else run / f"eval_first{n:03d}"
             last = rate_of(evaluated(ckpt, args.env, ev, args.eval_episodes))
             rows.append(point("dagger (last fine-tune)", collector.name, n, seed, steps, last))
-            scratch = out / "dagger_scratch" if final else out / "dagger_scratch" / f"first{n:03d}"
             for name in args.variants:
                 v = VARIANTS[name]
                 ckpt = trained(args.env, v, seed, data, scratch, args.steps)

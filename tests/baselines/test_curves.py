@@ -74,7 +74,7 @@ def test_dagger_data_are_collected_once_and_trained_as_every_variant(
 
     def fake_evaluated(ckpt: Path, task: str, out: Path, episodes: int) -> dict:
         evaluated.append(str(ckpt.relative_to(tmp_path)))
-        return {"successes": 150 if "oracle" in str(ckpt) else 100, "episodes": 200}
+        return {"summary": {"successes": 150 if "oracle" in str(ckpt) else 100, "n_episodes": 200}}
 
     def fake_subset(src: Path, root: Path, n: int, first: bool, overwrite: bool) -> Path:
         assert first and src.name == "data"
@@ -87,8 +87,8 @@ def test_dagger_data_are_collected_once_and_trained_as_every_variant(
     monkeypatch.setattr(demos_vs_success, "trained", fake_trained)
     monkeypatch.setattr(demos_vs_success, "evaluated", fake_evaluated)
     monkeypatch.setattr(demos_vs_success, "subset", fake_subset)
-    monkeypatch.setattr(demos_vs_success, "rate_of", lambda r: _Rate(r["successes"], r["episodes"]))
-    monkeypatch.setattr(demos_vs_success.subprocess, "run", no_collection)
+    # our module's reference to subprocess, not the standard library's own attribute
+    monkeypatch.setattr(demos_vs_success, "subprocess", argparse.Namespace(run=no_collection))
     args = argparse.Namespace(env="door_open", variants=["Seq2Seq", "Seq2Seq-Oracle"], dagger_seeds=2,
                               max_demos=50, finetune_steps=200, steps=1500, eval_episodes=200,
                               dagger_sizes=[10])  # fmt: skip
@@ -114,11 +114,6 @@ def test_dagger_data_are_collected_once_and_trained_as_every_variant(
     args.dagger_sizes = [5]  # the initial expert demos: no DAgger log entry holds 5
     with pytest.raises(SystemExit, match="--dagger-sizes 5: the DAgger run logged datasets of 6-20 demos"):
         demos_vs_success.dagger(args, tmp_path)
-
-
-class _Rate:
-    def __init__(self, successes: int, n: int) -> None:
-        self.successes, self.n, self.rate, self.low, self.high = successes, n, successes / n, 0.0, 1.0
 
 
 def _curve(path: Path, points: list[tuple[int, float]]) -> Path:
