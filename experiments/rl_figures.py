@@ -46,8 +46,8 @@ IMITATION: dict[str, dict[str, str]] = {
         "Seq2Seq, DAgger data (to 50)": "docs/results/curves/door_open_030_dagger_seq2seq.csv",
     },
     "snap_on": {
-        "Seq2Seq, expert demos": "docs/results/curves/snap_on_plain_seq2seq_absolute_wrench.csv",
-        "Seq2Seq, DAgger data": "docs/results/curves/snap_on_dagger_seq2seq_absolute_wrench.csv",
+        "Seq2Seq, expert demos": "docs/results/curves/snap_on_030_plain_seq2seq.csv",
+        "Seq2Seq, DAgger data (to 50)": "docs/results/curves/snap_on_030_dagger_seq2seq.csv",
     },
 }
 TITLE = {"door_open": "door-open", "snap_on": "snap-on"}
