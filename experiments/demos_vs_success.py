@@ -25,6 +25,13 @@ number of demonstrations (the runs' last, and each of `--dagger-sizes`: a run's 
 demonstrations, its first N episodes, trained like the rest, and its fine-tuned checkpoint after N).
 Their `wall_s` is NaN: the imitation points' time is not measured on that axis. Resumable: finished steps
 are skipped.
+
+`--include CSV` (repeatable) adds the rows of an earlier sweep's `demos_vs_success.csv` to this one's CSV,
+figure and curves, e.g. plain points measured by another command whose runs are gone; a row both measured
+(same method, variant, demos and training seed) must agree, else every disagreement is listed and nothing is
+written. `--publish NAME` also writes them where docs/results.md cites them:
+`docs/results/demos_vs_success_NAME.{csv,png}` and `docs/results/curves/NAME_<method>_<variant>.csv`
+(which experiments/rl_figures.py draws as Fig. 5).
 """
 
 from __future__ import annotations
@@ -32,6 +39,8 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -72,6 +81,86 @@ def point(method: str, variant: str, demos: int, seed: int, steps: int, r: Any) 
     """One CSV row: a trained policy's success (`r`, a SuccessRate) and what its data cost."""
     values = (method, variant, demos, seed, steps, r.successes, r.n, r.rate, r.low, r.high)
     return dict(zip(COLUMNS, values, strict=True))
+
+
+KEY = ("method", "variant", "demos", "train_seed")  # one measured point
+INTS = ("demos", "train_seed", "interaction_steps", "successes", "episodes")
+
+
+def read_rows(path: Path) -> list[dict[str, Any]]:
+    """The rows of a `demos_vs_success.csv` (this script's COLUMNS), typed as `point` makes them; every
+    malformed row is named at once."""
+    with open(path, newline="") as f:
+        reader = csv.DictReader(f)
+        missing = [c for c in COLUMNS if c not in (reader.fieldnames or [])]
+        if missing:
+            raise SystemExit(
+                f"--include {path}: expected a demos_vs_success.csv with columns {', '.join(COLUMNS)}; "
+                f"it lacks {', '.join(missing)}"
+            )
+        rows, bad = [], []
+        for line, r in enumerate(reader, start=2):
+            try:
+                rows.append({c: r[c] if c in ("method", "variant") else (int if c in INTS else float)(r[c])
+                             for c in COLUMNS})  # fmt: skip
+            except (TypeError, ValueError) as e:
+                bad.append(f"line {line}: {e}")
+    if bad:
+        raise SystemExit(f"--include {path}: expected numbers in {', '.join(COLUMNS[2:])}; " + "; ".join(bad))
+    return rows
+
+
+def merged(rows: list[dict[str, Any]], includes: list[Path]) -> list[dict[str, Any]]:
+    """`rows` and the rows of each CSV of `includes`, one per point (KEY), plain points first: a point
+    measured twice must agree (same interaction steps, successes and episodes); every disagreement is listed
+    at once."""
+    out: dict[tuple[Any, ...], dict[str, Any]] = {}
+    where: dict[tuple[Any, ...], str] = {}
+    conflicts = []
+    for source, rs in [("this sweep", rows)] + [(str(p), read_rows(p)) for p in includes]:
+        for r in rs:
+            key = tuple(r[k] for k in KEY)
+            if key not in out:
+                out[key], where[key] = r, source
+                continue
+            a, b = out[key], r
+            diff = [c for c in ("interaction_steps", "successes", "episodes") if int(a[c]) != int(b[c])]
+            if diff:
+                conflicts.append(
+                    f"{dict(zip(KEY, key, strict=True))}: "
+                    + ", ".join(f"{c} {a[c]} ({where[key]}) against {b[c]} ({source})" for c in diff)
+                )
+    if conflicts:
+        raise SystemExit(
+            f"--include: {len(conflicts)} point(s) measured twice disagree; expected the same runs' "
+            "numbers (drop one of the CSVs or re-run the point):\n  " + "\n  ".join(conflicts)
+        )
+    order = {"plain": 0, "dagger": 1}  # then "dagger (last fine-tune)"
+    return sorted(
+        out.values(), key=lambda r: (order.get(r["method"], 2), r["variant"], r["demos"], r["train_seed"])
+    )
+
+
+def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    """Written next to its final name, then renamed: an interrupted write leaves the old file whole."""
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=COLUMNS)
+        w.writeheader()
+        w.writerows(rows)
+    os.replace(tmp, path)
+
+
+def publish(root: Path, name: str, out: Path, curves: list[Path]) -> list[Path]:
+    """Copy the sweep's CSV, figure and curves to where docs/results.md cites them (see the docstring)."""
+    res = root / "docs" / "results"
+    (res / "curves").mkdir(parents=True, exist_ok=True)
+    pairs = [(out / "demos_vs_success.csv", res / f"demos_vs_success_{name}.csv"),
+             (out / "demos_vs_success.png", res / f"demos_vs_success_{name}.png")]  # fmt: skip
+    pairs += [(c, res / "curves" / c.name.replace("curve_", f"{name}_", 1)) for c in curves]
+    for src, dst in pairs:
+        shutil.copyfile(src, dst)
+    return [dst for _, dst in pairs]
 
 
 def episode_steps(root: Path) -> int:
@@ -268,19 +357,36 @@ def main(argv: list[str] | None = None) -> int:
     )  # fmt: skip
     ap.add_argument("--finetune-steps", type=int, default=300)
     ap.add_argument("--out", type=Path, required=True)
+    ap.add_argument(
+        "--include", type=Path, action="append", default=[],
+        help="also draw the rows of this earlier demos_vs_success.csv (repeatable; see the docstring)",
+    )  # fmt: skip
+    ap.add_argument(
+        "--publish", metavar="NAME",
+        help="also write docs/results/demos_vs_success_NAME.{csv,png} and docs/results/curves/NAME_*.csv",
+    )  # fmt: skip
     args = ap.parse_args(argv)
     unknown = [v for v in args.variants if v not in VARIANTS]
     if unknown or not args.variants:
         ap.error(f"--variants {unknown or args.variants}: expected some of {', '.join(VARIANTS)}")
+    absent = [str(p) for p in args.include if not p.is_file()]
+    if absent:
+        ap.error(f"--include: no such file {', '.join(absent)}; expected a demos_vs_success.csv")
+    for p in args.include:
+        read_rows(p)  # a malformed CSV fails before hours of training, not after
     args.out.mkdir(parents=True, exist_ok=True)
     rows = plain(args, args.out) + (dagger(args, args.out) if args.dagger_seeds else [])
-    with open(args.out / "demos_vs_success.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS)
-        w.writeheader()
-        w.writerows(rows)
+    rows = merged(rows, args.include)
+    write_csv(args.out / "demos_vs_success.csv", rows)
     plot(args.out / "demos_vs_success.png", args.env, rows)
     curves = write_curves(args.out, rows)
     log(f"wrote {args.out / 'demos_vs_success.csv'}, .png and {', '.join(c.name for c in curves)}")
+    if args.publish:
+        root = Path(__file__).resolve().parents[1]
+        log(
+            "published "
+            + ", ".join(str(p.relative_to(root)) for p in publish(root, args.publish, args.out, curves))
+        )
     return 0
 
 

@@ -116,6 +116,60 @@ def test_dagger_data_are_collected_once_and_trained_as_every_variant(
         demos_vs_success.dagger(args, tmp_path)
 
 
+def test_an_earlier_sweeps_rows_are_drawn_with_this_ones_and_must_agree(tmp_path: Path) -> None:
+    """`--include`: plain points of another command (its runs gone) join this sweep's DAgger points in one
+    CSV, figure and curves; a point both hold collapses to one; points that disagree are all named and
+    nothing is written; `--publish` copies them where docs/ cites them."""
+    from lerobot_seq2seq.scripts.stats import SuccessRate
+
+    def row(method: str, variant: str, demos: int, seed: int, successes: int) -> dict:
+        return demos_vs_success.point(
+            method, variant, demos, seed, 60 * demos, SuccessRate.of(successes, 200)
+        )
+
+    earlier = tmp_path / "earlier.csv"
+    demos_vs_success.write_csv(
+        earlier,
+        [row("plain", "Seq2Seq", 20, 1000, 40), row("plain", "Seq2Seq", 20, 1001, 44),
+         row("dagger", "Seq2Seq", 50, 1000, 54)],
+    )  # fmt: skip
+    ours = [row("dagger", "Seq2Seq", 50, 1000, 54), row("dagger", "Seq2Seq-Oracle", 50, 1000, 113)]
+    rows = demos_vs_success.merged(ours, [earlier])
+    got = [(r["method"], r["variant"], r["demos"], r["train_seed"], r["successes"]) for r in rows]
+    assert got == [
+        ("plain", "Seq2Seq", 20, 1000, 40), ("plain", "Seq2Seq", 20, 1001, 44),
+        ("dagger", "Seq2Seq", 50, 1000, 54), ("dagger", "Seq2Seq-Oracle", 50, 1000, 113),
+    ]  # fmt: skip
+    assert rows[0]["rate"] == 0.2 and isinstance(rows[0]["interaction_steps"], int)
+
+    wrong = [row("plain", "Seq2Seq", 20, 1000, 41), row("plain", "Seq2Seq", 20, 1001, 43)]
+    with pytest.raises(SystemExit, match=r"2 point\(s\) measured twice disagree") as e:
+        demos_vs_success.merged(wrong, [earlier])
+    assert "successes 41 (this sweep) against 40" in str(e.value) and "'train_seed': 1001" in str(e.value)
+
+    bad = tmp_path / "bad.csv"
+    bad.write_text(earlier.read_text().replace(",40,200,", ",forty,200,").replace(",44,200,", ",,200,"))
+    with pytest.raises(SystemExit, match=r"line 2: .*forty.*; line 3:"):
+        demos_vs_success.read_rows(bad)
+    with pytest.raises(SystemExit, match=r"it lacks method, variant, demos, train_seed, successes, rate$"):
+        demos_vs_success.read_rows(_curve(tmp_path / "rl.csv", [(10, 0.0)]))
+
+    out = tmp_path / "sweep"
+    out.mkdir()
+    demos_vs_success.write_csv(out / "demos_vs_success.csv", rows)
+    demos_vs_success.plot(out / "demos_vs_success.png", "door_open", rows)
+    curves = demos_vs_success.write_curves(out, rows)
+    written = demos_vs_success.publish(tmp_path / "repo", "door_open_x", out, curves)
+    assert sorted(p.relative_to(tmp_path / "repo").as_posix() for p in written) == [
+        "docs/results/curves/door_open_x_dagger_seq2seq.csv",
+        "docs/results/curves/door_open_x_dagger_seq2seq_oracle.csv",
+        "docs/results/curves/door_open_x_plain_seq2seq.csv",
+        "docs/results/demos_vs_success_door_open_x.csv",
+        "docs/results/demos_vs_success_door_open_x.png",
+    ]
+    assert demos_vs_success.read_rows(written[0]) == rows
+
+
 def _curve(path: Path, points: list[tuple[int, float]]) -> Path:
     lines = ["interaction_steps,success_rate,ci95_low,ci95_high,episodes,wall_s"]
     lines += [f"{x},{r},0.0,1.0,30,1.0" for x, r in points]
