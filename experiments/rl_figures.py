@@ -48,6 +48,8 @@ IMITATION: dict[str, dict[str, str]] = {
     "snap_on": {
         "Seq2Seq, expert demos": "docs/results/curves/snap_on_030_plain_seq2seq.csv",
         "Seq2Seq, DAgger data (to 50)": "docs/results/curves/snap_on_030_dagger_seq2seq.csv",
+        # the Oracle keeps rising where Seq2Seq levels off (docs/results.md, "Demonstrations vs success")
+        "Seq2Seq-Oracle, expert demos": "docs/results/curves/snap_on_030_plain_seq2seq_oracle.csv",
     },
 }
 TITLE = {"door_open": "door-open", "snap_on": "snap-on"}
