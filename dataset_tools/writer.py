@@ -123,7 +123,7 @@ def sidecar_row(ep: Episode, episode_index: int) -> dict[str, Any]:
     return row
 
 
-def _write_text(path: Path, text: str) -> None:
+def write_text_atomic(path: Path, text: str) -> None:
     """Replace `path` atomically (a kill leaves the old or the new file, never half of one)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
@@ -132,9 +132,9 @@ def _write_text(path: Path, text: str) -> None:
 
 
 def write_sidecars(root: Path, rows: Sequence[dict[str, Any]], dataset_info: dict[str, Any]) -> None:
-    _write_text(root / schema.EPISODES_SIDECAR, "".join(json.dumps(r) + "\n" for r in rows))
+    write_text_atomic(root / schema.EPISODES_SIDECAR, "".join(json.dumps(r) + "\n" for r in rows))
     info = {"format_version": schema.FORMAT_VERSION, **dataset_info}
-    _write_text(root / schema.DATASET_SIDECAR, json.dumps(info, indent=2) + "\n")
+    write_text_atomic(root / schema.DATASET_SIDECAR, json.dumps(info, indent=2) + "\n")
 
 
 def _label_mix_problems(labelled: list[int], unlabelled: list[int], file: str = "-") -> list[Problem]:
@@ -192,9 +192,9 @@ def restore_checkpoint(root: str | Path) -> bool:
     for rel in now["files"]:
         if rel not in keep:
             (root / rel).unlink()
-    _write_text(root / "meta" / "info.json", saved["info_json"])
+    write_text_atomic(root / "meta" / "info.json", saved["info_json"])
     if saved["stats_json"] is not None:
-        _write_text(root / "meta" / "stats.json", saved["stats_json"])
+        write_text_atomic(root / "meta" / "stats.json", saved["stats_json"])
     if saved["tasks"] != now["tasks"]:
         import pandas as pd
         from lerobot.datasets.io_utils import write_tasks
@@ -204,7 +204,7 @@ def restore_checkpoint(root: str | Path) -> bool:
         write_tasks(pd.DataFrame({"task_index": list(tasks.values())}, index=index), root)
     n = int(json.loads(saved["info_json"])["total_episodes"])
     rows = [r for r in schema.read_episode_sidecar(root) if int(r["episode_index"]) < n]
-    _write_text(root / schema.EPISODES_SIDECAR, "".join(json.dumps(r) + "\n" for r in rows))
+    write_text_atomic(root / schema.EPISODES_SIDECAR, "".join(json.dumps(r) + "\n" for r in rows))
     return True
 
 
@@ -348,7 +348,7 @@ class EpisodeWriter:
             return
         write_sidecars(self.root, self.rows, dataset_info or {})
         record = {**_checkpoint_state(self.root), "extra": extra or {}}
-        _write_text(self.root / CHECKPOINT_FILE, json.dumps(record))
+        write_text_atomic(self.root / CHECKPOINT_FILE, json.dumps(record))
 
     def close(self, dataset_info: dict[str, Any] | None = None) -> None:
         """The last checkpoint of a finished dataset: finalize, write the sidecars, no checkpoint record."""

@@ -38,8 +38,8 @@ from __future__ import annotations
 
 import argparse
 import csv
+import io
 import json
-import os
 import shutil
 import subprocess
 import sys
@@ -49,6 +49,7 @@ from typing import Any
 import numpy as np
 
 from dataset_tools.subset import subset
+from dataset_tools.writer import write_text_atomic
 from lerobot_seq2seq.scripts.demo import config_for
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -110,14 +111,16 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
     return rows
 
 
-def merged(rows: list[dict[str, Any]], includes: list[Path]) -> list[dict[str, Any]]:
-    """`rows` and the rows of each CSV of `includes`, one per point (KEY), plain points first: a point
-    measured twice must agree (same interaction steps, successes and episodes); every disagreement is listed
-    at once."""
+def merged(
+    rows: list[dict[str, Any]], includes: list[tuple[str, list[dict[str, Any]]]]
+) -> list[dict[str, Any]]:
+    """`rows` and the rows of each of `includes` ((its CSV's name, `read_rows` of it)), one per point (KEY),
+    plain points first: a point measured twice must agree (same interaction steps, successes and episodes);
+    every disagreement is listed at once."""
     out: dict[tuple[Any, ...], dict[str, Any]] = {}
     where: dict[tuple[Any, ...], str] = {}
     conflicts = []
-    for source, rs in [("this sweep", rows)] + [(str(p), read_rows(p)) for p in includes]:
+    for source, rs in [("this sweep", rows), *includes]:
         for r in rs:
             key = tuple(r[k] for k in KEY)
             if key not in out:
@@ -142,13 +145,12 @@ def merged(rows: list[dict[str, Any]], includes: list[Path]) -> list[dict[str, A
 
 
 def write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
-    """Written next to its final name, then renamed: an interrupted write leaves the old file whole."""
-    tmp = path.with_name(path.name + ".tmp")
-    with open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=COLUMNS)
-        w.writeheader()
-        w.writerows(rows)
-    os.replace(tmp, path)
+    """Replaced atomically (write_text_atomic): an interrupted write leaves the old file whole."""
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=COLUMNS)
+    w.writeheader()
+    w.writerows(rows)
+    write_text_atomic(path, buf.getvalue())
 
 
 def publish(root: Path, name: str, out: Path, curves: list[Path]) -> list[Path]:
@@ -372,11 +374,10 @@ def main(argv: list[str] | None = None) -> int:
     absent = [str(p) for p in args.include if not p.is_file()]
     if absent:
         ap.error(f"--include: no such file {', '.join(absent)}; expected a demos_vs_success.csv")
-    for p in args.include:
-        read_rows(p)  # a malformed CSV fails before hours of training, not after
+    earlier = [(str(p), read_rows(p)) for p in args.include]  # a malformed CSV fails before any training
     args.out.mkdir(parents=True, exist_ok=True)
     rows = plain(args, args.out) + (dagger(args, args.out) if args.dagger_seeds else [])
-    rows = merged(rows, args.include)
+    rows = merged(rows, earlier)
     write_csv(args.out / "demos_vs_success.csv", rows)
     plot(args.out / "demos_vs_success.png", args.env, rows)
     curves = write_curves(args.out, rows)

@@ -67,6 +67,7 @@ import numpy as np
 
 from dataset_tools import schema
 from dataset_tools.episode import Episode, episode_problems
+from dataset_tools.writer import write_text_atomic
 
 EXIT_OK, EXIT_ERROR, EXIT_INTERRUPTED = 0, 1, 130
 STATE_FILE: Final = "dagger_state.json"
@@ -194,21 +195,13 @@ class DaggerState:
         return float(np.mean([bool(r["success"]) for r in rows])) if rows else float("nan")
 
 
-def _write_text(path: Path, text: str) -> None:
-    """Replace `path` atomically (a kill leaves the old or the new file)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
-
-
 def write_log(path: Path, rows: Sequence[dict[str, Any]]) -> None:
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=list(LOG_COLUMNS), lineterminator="\n")
     w.writeheader()
     for r in rows:
         w.writerow({k: r[k] for k in LOG_COLUMNS})
-    _write_text(path, buf.getvalue())
+    write_text_atomic(path, buf.getvalue())
 
 
 # ── the plug-ins: expert, learner, trainer ──────────────────────────────────────────────────────────────
@@ -436,7 +429,7 @@ def _prepare(cfg: DaggerConfig) -> DaggerState:
             shutil.rmtree(cfg.root, ignore_errors=True)
             shutil.rmtree(cfg.output_dir / "train", ignore_errors=True)
             (cfg.output_dir / LOG_FILE).unlink(missing_ok=True)
-        _write_text(state_file, json.dumps(asdict(fresh), indent=2))
+        write_text_atomic(state_file, json.dumps(asdict(fresh), indent=2))
         return fresh
     if not state_file.is_file():
         raise DaggerError(f"nothing to resume: no {state_file}; run without --resume to start a run")
@@ -516,7 +509,7 @@ class Dagger:
         }
 
     def _save_state_file(self) -> None:
-        _write_text(self.cfg.output_dir / STATE_FILE, json.dumps(asdict(self.state), indent=2))
+        write_text_atomic(self.cfg.output_dir / STATE_FILE, json.dumps(asdict(self.state), indent=2))
         write_log(self.cfg.output_dir / LOG_FILE, self.state.log)
 
     def _commit(self, episodes: Sequence[Episode]) -> None:

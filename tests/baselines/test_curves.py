@@ -134,7 +134,7 @@ def test_an_earlier_sweeps_rows_are_drawn_with_this_ones_and_must_agree(tmp_path
          row("dagger", "Seq2Seq", 50, 1000, 54)],
     )  # fmt: skip
     ours = [row("dagger", "Seq2Seq", 50, 1000, 54), row("dagger", "Seq2Seq-Oracle", 50, 1000, 113)]
-    rows = demos_vs_success.merged(ours, [earlier])
+    rows = demos_vs_success.merged(ours, [(str(earlier), demos_vs_success.read_rows(earlier))])
     got = [(r["method"], r["variant"], r["demos"], r["train_seed"], r["successes"]) for r in rows]
     assert got == [
         ("plain", "Seq2Seq", 20, 1000, 40), ("plain", "Seq2Seq", 20, 1001, 44),
@@ -144,7 +144,7 @@ def test_an_earlier_sweeps_rows_are_drawn_with_this_ones_and_must_agree(tmp_path
 
     wrong = [row("plain", "Seq2Seq", 20, 1000, 41), row("plain", "Seq2Seq", 20, 1001, 43)]
     with pytest.raises(SystemExit, match=r"2 point\(s\) measured twice disagree") as e:
-        demos_vs_success.merged(wrong, [earlier])
+        demos_vs_success.merged(wrong, [(str(earlier), demos_vs_success.read_rows(earlier))])
     assert "successes 41 (this sweep) against 40" in str(e.value) and "'train_seed': 1001" in str(e.value)
 
     bad = tmp_path / "bad.csv"
