@@ -9,16 +9,19 @@ there is any the staging folder is discarded and one `DatasetInputError` lists t
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterator
 from pathlib import Path
 
 from dataset_tools import schema
-from dataset_tools.convert.build import episode_from_source
+from dataset_tools.convert.build import RATE_MISMATCH, episode_from_source, whole_rate
 from dataset_tools.convert.mapping import Mapping, load_mapping, parse_mapping
 from dataset_tools.convert.sources import SourceError, expand_inputs, iter_sources
 from dataset_tools.episode import Episode, episode_problems
 from dataset_tools.errors import Problem, raise_if, where
 from dataset_tools.writer import EpisodeWriter, atomic_dir, check_target
+
+logger = logging.getLogger(__name__)
 
 __all__ = ["Mapping", "convert", "iter_episodes", "load_episodes", "load_mapping", "parse_mapping"]
 
@@ -49,7 +52,10 @@ class Conversion:
             try:
                 for src in iter_sources(path, self.m):
                     n += 1
-                    ep, probs = episode_from_source(src, self.m)
+                    built = episode_from_source(src, self.m)
+                    ep, probs = built.episode, built.problems
+                    if built.rate is not None and not self.m.fps_given:
+                        probs += self._take_rate(built.rate, src.file, src.name)
                     if ep is not None:
                         probs += self._check(ep)
                     self.problems += probs
@@ -61,6 +67,22 @@ class Conversion:
                 continue
             if n == 0:
                 self.problems.append(Problem(message="no episodes in file (empty data group)", **where(path)))
+
+    def _take_rate(self, rate: float, file: str, name: str) -> list[Problem]:
+        """The first table with times and no `fps` sets the dataset's rate: its rows' measured rate."""
+        fps = whole_rate(rate)
+        if fps is None:
+            return [
+                Problem(
+                    message=f"rows logged at {rate:.3f} Hz (1 / median interval of {self.m.timestamp!r}), "
+                    f"not within {RATE_MISMATCH:.0%} of a whole number of frames per second, expected one "
+                    "(a LeRobot dataset has an integer fps): resample the table with `--fps N`",
+                    **where(file, name, "-", "timestamp"),
+                )
+            ]
+        self.m = self.m.with_row_fps(fps, f"the rate measured from episode {name}, {rate:.3f} Hz")
+        logger.info("fps %d: the rate of episode %s's rows (%.3f Hz, from its timestamps)", fps, name, rate)
+        return []
 
     def _check(self, ep: Episode) -> list[Problem]:
         """What the writer would refuse, as problems (the episode index is its place in the output)."""
@@ -123,7 +145,13 @@ def convert(
             repo_id=repo,
             with_hidden_state=m.hidden_state is not None,
         )
-        episodes: Iterator[Episode] = run.episodes()
+
+        def fed() -> Iterator[Episode]:
+            for ep in run.episodes():
+                w.fps = run.m.fps  # a table's measured rate is known once its first episode is read
+                yield ep
+
+        episodes: Iterator[Episode] = fed()
         if progress:
             from tqdm import tqdm
 
@@ -144,7 +172,9 @@ def convert(
                 "repo_id": repo,
                 "mapping": m.path,
                 "inputs": [str(i) for i in inputs],
-                "fps": m.fps,
+                "fps": run.m.fps,
+                "fps_from": run.m.fps_origin
+                or ("the mapping, --fps or the input" if m.fps_given else "default"),
                 "resampled": m.resample,
             }
         )

@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 
@@ -24,6 +24,8 @@ from dataset_tools.convert.sources import EpisodeSource, SourceError
 from dataset_tools.episode import Episode, phase_problems
 from dataset_tools.errors import Problem, where
 from dataset_tools.rotations import relative_rotvec, rotvec_to_quat
+
+RATE_MISMATCH: Final = 0.05  # a table's rows may be this share off `fps` (jitter) and still be its frames
 
 # prepare(values) -> (values, None) or (None, (message, row)): a field's own check/transform of raw samples
 Prepare = Callable[[np.ndarray], tuple[np.ndarray | None, tuple[str, int | None] | None]]
@@ -214,6 +216,7 @@ class _Builder:
     def __init__(self, src: EpisodeSource, m: Mapping) -> None:
         self.src, self.m = src, m
         self.problems: list[Problem] = []
+        self.rate: float | None = None  # Hz: a table's rows, measured from its times (no resampling)
         self.timed = m.resample or src.own_times
         self.r: RowReader = (StreamReader if self.timed else RowReader)(src, m, self.problems)
 
@@ -353,6 +356,8 @@ class _Builder:
         )
 
     def _check_row_times(self) -> None:
+        """Times strictly increasing, and the rows' rate (1 / median interval) the frames' rate: `fps` if
+        given (within `RATE_MISMATCH`), else measured here (`self.rate`) for `Conversion` to store."""
         t = self.r.value("timestamp")
         if t is None:
             return
@@ -362,6 +367,24 @@ class _Builder:
         if back.size:
             i = int(back[0]) + 1
             self.err("timestamp", f"{t[i]} s after {t[i - 1]} s, expected strictly increasing timestamps", i)
+            return
+        if t.shape[0] < 2:
+            return
+        self.rate = float(1.0 / np.median(np.diff(t)))
+        m = self.m
+        if m.fps_given and abs(self.rate - m.fps) > RATE_MISMATCH * m.fps:
+            if m.fps_origin is None:
+                origin = f"fps: {m.fps} in the mapping"
+                fix = f"correct the mapping's fps to {whole_rate(self.rate) or self.rate} (or remove it)"
+            else:
+                origin = m.fps_origin
+                fix = "convert the episodes of each rate separately"
+            self.err(
+                "timestamp",
+                f"rows logged at {self.rate:.3f} Hz (1 / median interval of {m.timestamp!r}), but the "
+                f"frames are at {m.fps} Hz ({origin}): without --fps every row is one frame, so the rates "
+                f"must agree within {RATE_MISMATCH:.0%}; resample with `--fps {m.fps}`, or {fix}",
+            )
 
     def phases(self) -> np.ndarray | None:
         b, s, T = self.m.boundary, self.src, self.r.T
@@ -421,7 +444,24 @@ class _Builder:
         return None if probs else p
 
 
-def episode_from_source(src: EpisodeSource, mapping: Mapping) -> tuple[Episode | None, list[Problem]]:
+@dataclass
+class Built:
+    """One source's episode (None after a problem), every problem, and what `Conversion` reports: the
+    rows' measured rate (Hz; a table with times, not resampled)."""
+
+    episode: Episode | None
+    problems: list[Problem]
+    rate: float | None = None
+
+
+def whole_rate(rate: float) -> int | None:
+    """The whole number of frames per second within `RATE_MISMATCH` of `rate` (LeRobot stores an integer
+    fps), or None."""
+    n = int(np.floor(rate + 0.5))
+    return n if n >= 1 and abs(rate - n) <= RATE_MISMATCH * n else None
+
+
+def episode_from_source(src: EpisodeSource, mapping: Mapping) -> Built:
     b = _Builder(src, mapping)
     ep = b.build()
-    return ep, b.problems
+    return Built(ep, b.problems, b.rate)

@@ -148,7 +148,15 @@ class Mapping:
     streams: dict[str, StreamSpec] = field(default_factory=dict)
     split: dict[str, Any] | None = None  # bags: {topic: NAME[, stop_value: V]}, one bag cut into episodes
     fps_given: bool = False  # False: `fps` is the default (a LeRobot input then keeps its own rate)
+    fps_origin: str | None = None  # where a given `fps` came from, for messages (None: the mapping's `fps:`)
     resample: bool = False  # True: streams with their own times, resampled onto the fps clock
+
+    def with_row_fps(self, fps: int, origin: str) -> Mapping:
+        """This mapping with the rate of a table's rows (measured from its times, `origin` says where): rows
+        stay frames, later episodes' rows are checked against it."""
+        m = copy.copy(self)
+        m.fps, m.fps_given, m.fps_origin = fps, True, origin
+        return m
 
     def stream_for(self, name: str) -> StreamSpec | None:
         """The declared stream that carries mapping field `name` (tables/arrays; None: no such stream)."""
