@@ -48,6 +48,31 @@ def _positive_int(text: str) -> int:
     return n
 
 
+def _share(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        x = -1.0
+    if not 0.0 <= x <= 1.0:
+        raise argparse.ArgumentTypeError(f"{text!r}, expected a share between 0 and 1 (e.g. 0.1)")
+    return x
+
+
+class _Notes(logging.Handler):
+    """The dataset tools' notes (e.g. what `convert` dropped or skipped) on stderr, one line each."""
+
+    def emit(self, record: logging.LogRecord) -> None:
+        kind = "note" if record.levelno < logging.WARNING else "warning"
+        print(f"{kind}: {record.getMessage()}", file=sys.stderr)  # sys.stderr now (tests capture it)
+
+
+def _show_notes() -> None:
+    log = logging.getLogger("dataset_tools")
+    if not any(isinstance(h, _Notes) for h in log.handlers):
+        log.addHandler(_Notes())
+    log.setLevel(logging.INFO)
+
+
 def _randomization(text: str) -> str:
     """A randomization level (sim_envs.randomization), its name; an unknown factor is a bad command line."""
     from dataset_tools.record import RecordError, randomization_level
@@ -156,6 +181,14 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="resample every stream onto an N Hz control clock (overrides the mapping's fps)",
     )
+    p.add_argument(
+        "--max-trim",
+        type=_share,
+        default=None,
+        metavar="F",
+        help="multi-rate streams: the share of an episode the common clock may drop where a stream starts "
+        "late or ends early (default 0.1, or the mapping's max_trim)",
+    )
     _add_target(p)
     _add_context_flags(p)
 
@@ -262,7 +295,9 @@ def run(args: argparse.Namespace) -> int:
     elif cmd == "convert":
         from dataset_tools.convert import convert
 
-        out = convert(args.input, args.mapping, args.root, fps=args.fps, **_target(args))
+        out = convert(
+            args.input, args.mapping, args.root, fps=args.fps, max_trim=args.max_trim, **_target(args)
+        )
         print(f"wrote {out}")
     elif cmd == "validate":
         from dataset_tools.validate import validate
@@ -310,6 +345,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.verbose:
         logging.getLogger("lerobot").setLevel(logging.WARNING)
         os.environ.setdefault("TQDM_DISABLE", "0")
+    _show_notes()
     from dataset_tools.record import RecordError
     from dataset_tools.writer import TargetExistsError
 

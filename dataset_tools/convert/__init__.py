@@ -16,6 +16,7 @@ from pathlib import Path
 from dataset_tools import schema
 from dataset_tools.convert.build import RATE_MISMATCH, episode_from_source, whole_rate
 from dataset_tools.convert.mapping import Mapping, load_mapping, parse_mapping
+from dataset_tools.convert.resample import Coverage
 from dataset_tools.convert.sources import SourceError, expand_inputs, iter_sources
 from dataset_tools.episode import Episode, episode_problems
 from dataset_tools.errors import Problem, raise_if, where
@@ -58,6 +59,8 @@ class Conversion:
                         probs += self._take_rate(built.rate, src.file, src.name)
                     if ep is not None:
                         probs += self._check(ep)
+                    if ep is not None and built.coverage is not None:
+                        self._report_coverage(ep, built.coverage, src.name)
                     self.problems += probs
                     self.count += 1
                     if ep is not None and not self.problems:
@@ -83,6 +86,12 @@ class Conversion:
         self.m = self.m.with_row_fps(fps, f"the rate measured from episode {name}, {rate:.3f} Hz")
         logger.info("fps %d: the rate of episode %s's rows (%.3f Hz, from its timestamps)", fps, name, rate)
         return []
+
+    def _report_coverage(self, ep: Episode, cov: Coverage, name: str) -> None:
+        """In the sidecar always; a note when more than one control period is dropped."""
+        ep.extra.update({"dropped_head_s": round(cov.head, 6), "dropped_tail_s": round(cov.tail, 6)})
+        if cov.head + cov.tail > 1.0 / self.m.fps:
+            logger.info("episode %s: %s (%.1f%% dropped)", name, cov.describe(), 100 * cov.share)
 
     def _check(self, ep: Episode) -> list[Problem]:
         """What the writer would refuse, as problems (the episode index is its place in the output)."""
@@ -123,12 +132,14 @@ def convert(
     repo_id: str | None = None,
     progress: bool = False,
     fps: int | None = None,
+    max_trim: float | None = None,
 ) -> Path:
     """Convert `inputs` and write them atomically to `root`, one episode at a time; nothing is written if
     any episode has a problem. `fps`: resample every stream onto an `fps` Hz control clock (overrides the
-    mapping's `fps`)."""
+    mapping's `fps`); `max_trim`: the share of an episode the common clock may drop (overrides the mapping's
+    `max_trim`)."""
     m = mapping if isinstance(mapping, Mapping) else load_mapping(mapping)
-    m = m.with_fps(fps)
+    m = m.with_fps(fps).with_max_trim(max_trim)
     if not m.fps_given:  # a LeRobot dataset keeps its own rate unless asked otherwise
         from dataset_tools.convert.lerobot_source import source_fps
 

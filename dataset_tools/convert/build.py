@@ -133,6 +133,7 @@ class StreamReader(RowReader):
         super().__init__(src, m, problems)
         self.signals: dict[str, tuple[rs.Signal, _Field, float | None, float | None]] = {}
         self.ticks: np.ndarray | None = None
+        self.coverage: rs.Coverage | None = None
         self._rows: dict[str, rs.Signal] = {}
         self._checked: set[str] = set()
 
@@ -200,6 +201,17 @@ class StreamReader(RowReader):
         self.ticks, probs = rs.control_clock(timed, self.m.fps, self.src.file, self.src.name)
         self.problems.extend(probs)
         if probs:
+            return
+        self.coverage = cov = rs.coverage(timed)
+        if cov.share > self.m.max_trim:
+            allow = np.ceil(cov.share * 100) / 100
+            self.err(
+                "streams",
+                f"{cov.describe()}: {cov.share:.1%} of the episode dropped, more than max_trim "
+                f"{self.m.max_trim:g}; expected every stream to cover the episode: cut the recording to "
+                f"where every stream has data, or allow it with `max_trim: {allow:g}` in the mapping "
+                f"(`--max-trim {allow:g}`)",
+            )
             return
         self.T = self.ticks.shape[0]
         for key, (s, f, cutoff, _) in self.signals.items():
@@ -447,11 +459,13 @@ class _Builder:
 @dataclass
 class Built:
     """One source's episode (None after a problem), every problem, and what `Conversion` reports: the
-    rows' measured rate (Hz; a table with times, not resampled)."""
+    rows' measured rate (Hz; a table with times, not resampled) and what the common clock kept of its
+    streams (resampled)."""
 
     episode: Episode | None
     problems: list[Problem]
     rate: float | None = None
+    coverage: rs.Coverage | None = None
 
 
 def whole_rate(rate: float) -> int | None:
@@ -464,4 +478,5 @@ def whole_rate(rate: float) -> int | None:
 def episode_from_source(src: EpisodeSource, mapping: Mapping) -> Built:
     b = _Builder(src, mapping)
     ep = b.build()
-    return Built(ep, b.problems, b.rate)
+    cov = b.r.coverage if isinstance(b.r, StreamReader) else None
+    return Built(ep, b.problems, b.rate, cov)

@@ -73,6 +73,8 @@ KNOWN_KEYS = {
     "repo_id",
     "streams",
     "split",
+    "max_trim",
+    "delimiter",
 }
 # What a stream's `fields:` may name ("target" is the commanded pose, "phase" the boundary's phase column).
 FIELDS = (
@@ -92,6 +94,7 @@ FIELDS = (
 )
 STREAM_KEYS = {"timestamp", "fields", "max_gap", "lowpass_hz", "stamp"}
 BOUNDARY_KINDS = ("phase_column", "index", "time", "offset", "topic")
+DEFAULT_MAX_TRIM = 0.1  # share of an episode the common clock may drop before the episode is refused
 DERIVE = "derive"  # velocity: derive -> finite differences of the pose stream
 
 
@@ -148,8 +151,18 @@ class Mapping:
     streams: dict[str, StreamSpec] = field(default_factory=dict)
     split: dict[str, Any] | None = None  # bags: {topic: NAME[, stop_value: V]}, one bag cut into episodes
     fps_given: bool = False  # False: `fps` is the default (a LeRobot input then keeps its own rate)
+    max_trim: float = DEFAULT_MAX_TRIM  # streams: the share of an episode's span the clock may drop
+    delimiter: str | None = None  # CSV: the column separator (None: ","; " ": runs of whitespace)
     fps_origin: str | None = None  # where a given `fps` came from, for messages (None: the mapping's `fps:`)
     resample: bool = False  # True: streams with their own times, resampled onto the fps clock
+
+    def with_max_trim(self, max_trim: float | None) -> Mapping:
+        """This mapping with another `max_trim` (e.g. `convert --max-trim`; None: unchanged)."""
+        if max_trim is None:
+            return self
+        m = copy.copy(self)
+        m.max_trim = float(max_trim)
+        return m
 
     def with_row_fps(self, fps: int, origin: str) -> Mapping:
         """This mapping with the rate of a table's rows (measured from its times, `origin` says where): rows
@@ -238,6 +251,18 @@ def parse_mapping(raw: Any, path: str = "<mapping>") -> Mapping:
             bad("fps", f"{fps!r}, expected a whole number of frames per second >= 1")
         else:
             m.fps, m.fps_given = int(fps), True
+    if "max_trim" in raw:
+        mt = raw["max_trim"]
+        if not isinstance(mt, int | float) or isinstance(mt, bool) or not 0 <= mt <= 1:
+            bad("max_trim", f"{mt!r}, expected a share of the episode between 0 and 1 (e.g. 0.1)")
+        else:
+            m.max_trim = float(mt)
+    if "delimiter" in raw:
+        d = raw["delimiter"]
+        if not isinstance(d, str) or d == "" or d == "\n":
+            bad("delimiter", f"{d!r}, expected the CSV column separator, e.g. ';', '\\t' or ' ' (whitespace)")
+        else:
+            m.delimiter = d
     m.task = str(raw.get("task", m.task))
     m.time_unit = str(raw.get("time_unit", "s"))
     if m.time_unit not in TIME_UNITS:

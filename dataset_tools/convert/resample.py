@@ -102,6 +102,66 @@ def signal_problems(s: Signal, fps: float, max_gap: float | None) -> list[Proble
     return []
 
 
+@dataclass(frozen=True)
+class Coverage:
+    """What the common clock keeps of an episode: its streams span [first, last] s, every stream covers
+    [start, end]; `late` started last, `early` ended first."""
+
+    first: float
+    last: float
+    start: float
+    end: float
+    late: str
+    early: str
+
+    @property
+    def head(self) -> float:
+        """s dropped at the start (before every stream has started)."""
+        return self.start - self.first
+
+    @property
+    def tail(self) -> float:
+        """s dropped at the end (after the first stream has ended)."""
+        return self.last - self.end
+
+    @property
+    def share(self) -> float:
+        """Dropped share of the episode's span."""
+        span = self.last - self.first
+        return (self.head + self.tail) / span if span > 0 else 0.0
+
+    def describe(self) -> str:
+        head = (
+            f"{self.head:.3f} s dropped at the start ('{self.late}' started last)"
+            if self.head > TIME_TOLERANCE
+            else "nothing dropped at the start"
+        )
+        tail = (
+            f"{self.tail:.3f} s at the end ('{self.early}' ended first, {self.end - self.first:.3f} s after "
+            "the first sample)"
+            if self.tail > TIME_TOLERANCE
+            else "nothing at the end"
+        )
+        return (
+            f"streams cover {max(self.end - self.start, 0.0):.3f} s of the episode's "
+            f"{self.last - self.first:.3f} s: {head}, {tail}"
+        )
+
+
+def coverage(signals: list[Signal]) -> Coverage:
+    """Where each stream starts and ends against the episode's whole span (the common clock's trim)."""
+    late = max(signals, key=lambda s: s.span[0])
+    early = min(signals, key=lambda s: s.span[1])
+    return Coverage(
+        first=min(s.span[0] for s in signals),
+        last=max(s.span[1] for s in signals),
+        start=late.span[0],
+        end=early.span[1],
+        late=late.stream,
+        early=early.stream,
+    )
+
+
 def control_clock(
     signals: list[Signal], fps: float, file: str, episode: str
 ) -> tuple[np.ndarray, list[Problem]]:

@@ -105,12 +105,13 @@ class EpisodeSource:
 
 
 class TableSource(EpisodeSource):
-    def __init__(self, path: Path, fmt: str) -> None:
+    def __init__(self, path: Path, fmt: str, delimiter: str | None = None) -> None:
         self.file = str(path)
         self.name = path.stem
+        sep = r"\s+" if delimiter is not None and delimiter.isspace() and delimiter != "\t" else delimiter
         try:
             if fmt == "csv":
-                self.df = pd.read_csv(path, dtype=str, keep_default_na=False)
+                self.df = pd.read_csv(path, dtype=str, keep_default_na=False, sep=sep or ",")
             else:
                 self.df = pd.read_parquet(path)
         except Exception as e:  # truncated / corrupt files: pyarrow, pandas and OS errors alike
@@ -267,7 +268,7 @@ def iter_sources(path: Path, mapping: Mapping) -> Iterator[EpisodeSource]:
 
         yield from iter_lerobot_sources(path, mapping)
     elif fmt in ("csv", "parquet"):
-        yield TableSource(path, fmt)
+        yield TableSource(path, fmt, mapping.delimiter)
     elif fmt == "npz":
         try:
             with np.load(path, allow_pickle=False) as z:
