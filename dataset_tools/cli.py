@@ -189,6 +189,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="multi-rate streams: the share of an episode the common clock may drop where a stream starts "
         "late or ends early (default 0.1, or the mapping's max_trim)",
     )
+    p.add_argument(
+        "--skip-bad-inputs",
+        action="store_true",
+        help="convert the rest when an input gives no episode (unreadable, a bag without metadata.yaml, a "
+        "file of an unknown type in an input folder): each is listed; without it they are refused",
+    )
     _add_target(p)
     _add_context_flags(p)
 
@@ -296,7 +302,13 @@ def run(args: argparse.Namespace) -> int:
         from dataset_tools.convert import convert
 
         out = convert(
-            args.input, args.mapping, args.root, fps=args.fps, max_trim=args.max_trim, **_target(args)
+            args.input,
+            args.mapping,
+            args.root,
+            fps=args.fps,
+            max_trim=args.max_trim,
+            skip_bad_inputs=args.skip_bad_inputs,
+            **_target(args),
         )
         print(f"wrote {out}")
     elif cmd == "validate":

@@ -23,6 +23,8 @@ from dataset_tools.errors import Problem, raise_if, where
 from dataset_tools.writer import EpisodeWriter, atomic_dir, check_target
 
 logger = logging.getLogger(__name__)
+# What sits beside recordings in an input folder and is never one: listed as a note, not refused.
+NOT_RECORDINGS = (".yaml", ".yml", ".json", ".md", ".txt", ".rst")
 
 __all__ = ["Mapping", "convert", "iter_episodes", "load_episodes", "load_mapping", "parse_mapping"]
 
@@ -33,13 +35,33 @@ class Conversion:
     `episodes()` yields only while no problem has been found (nothing after a problem would be kept), but
     goes on converting to the end so that every problem of every file is listed."""
 
-    def __init__(self, inputs: list[str | Path], mapping: Mapping) -> None:
-        self.inputs, self.m = inputs, mapping
+    def __init__(self, inputs: list[str | Path], mapping: Mapping, skip_bad_inputs: bool = False) -> None:
+        self.inputs, self.m, self.skip_bad_inputs = inputs, mapping, skip_bad_inputs
         self.problems: list[Problem] = []
+        self.skipped: list[Problem] = []  # inputs not converted, with `skip_bad_inputs`
         self.count = 0
 
+    def _bad_input(self, p: Problem) -> None:
+        """An input that gives no episode: refused, or skipped (and said) with `skip_bad_inputs`."""
+        if self.skip_bad_inputs:
+            self.skipped.append(p)
+            logger.warning("skipped %s", p)
+        else:
+            self.problems.append(
+                Problem(
+                    message=f"{p.message}; or convert the rest without this input (--skip-bad-inputs)",
+                    **where(p.file, p.episode, p.row, p.field),
+                )
+            )
+
     def episodes(self) -> Iterator[Episode]:
-        files = expand_inputs(self.inputs, self.m)
+        skipped: list[Problem] = []
+        files = expand_inputs(self.inputs, self.m, skipped)
+        for p in skipped:
+            if Path(p.file).suffix.lower() in NOT_RECORDINGS:  # a README, a mapping: said, not refused
+                logger.info("not converted: %s (%s)", p.file, "a text or configuration file")
+            else:
+                self._bad_input(p)
         if not files:
             self.problems.append(
                 Problem(
@@ -66,10 +88,10 @@ class Conversion:
                     if ep is not None and not self.problems:
                         yield ep
             except SourceError as e:
-                self.problems.append(e.problem)
+                self._bad_input(e.problem)
                 continue
             if n == 0:
-                self.problems.append(Problem(message="no episodes in file (empty data group)", **where(path)))
+                self._bad_input(Problem(message="no episodes in file (empty data group)", **where(path)))
 
     def _take_rate(self, rate: float, file: str, name: str) -> list[Problem]:
         """The first table with times and no `fps` sets the dataset's rate: its rows' measured rate."""
@@ -90,7 +112,7 @@ class Conversion:
     def _report_coverage(self, ep: Episode, cov: Coverage, name: str) -> None:
         """In the sidecar always; a note when more than one control period is dropped."""
         ep.extra.update({"dropped_head_s": round(cov.head, 6), "dropped_tail_s": round(cov.tail, 6)})
-        if cov.head + cov.tail > 1.0 / self.m.fps:
+        if cov.head + cov.tail > 1.01 / self.m.fps:  # (1%: a stream's last sample on the last tick, rounded)
             logger.info("episode %s: %s (%.1f%% dropped)", name, cov.describe(), 100 * cov.share)
 
     def _check(self, ep: Episode) -> list[Problem]:
@@ -133,11 +155,13 @@ def convert(
     progress: bool = False,
     fps: int | None = None,
     max_trim: float | None = None,
+    skip_bad_inputs: bool = False,
 ) -> Path:
     """Convert `inputs` and write them atomically to `root`, one episode at a time; nothing is written if
     any episode has a problem. `fps`: resample every stream onto an `fps` Hz control clock (overrides the
     mapping's `fps`); `max_trim`: the share of an episode the common clock may drop (overrides the mapping's
-    `max_trim`)."""
+    `max_trim`); `skip_bad_inputs`: convert the rest when an input gives no episode (each one is logged
+    and listed in meta/seq2seq_info.json), instead of refusing."""
     m = mapping if isinstance(mapping, Mapping) else load_mapping(mapping)
     m = m.with_fps(fps).with_max_trim(max_trim)
     if not m.fps_given:  # a LeRobot dataset keeps its own rate unless asked otherwise
@@ -147,7 +171,7 @@ def convert(
     root = Path(root)
     check_target(root.absolute(), overwrite)
     repo = repo_id or m.repo_id or f"local/{root.name}"
-    run = Conversion(inputs, m)
+    run = Conversion(inputs, m, skip_bad_inputs)
     with atomic_dir(root, overwrite) as staging:
         w = EpisodeWriter(
             staging,
@@ -187,6 +211,7 @@ def convert(
                 "fps_from": run.m.fps_origin
                 or ("the mapping, --fps or the input" if m.fps_given else "default"),
                 "resampled": m.resample,
+                "skipped_inputs": [f"{p.file}: {p.message}" for p in run.skipped],
             }
         )
     return root

@@ -17,7 +17,7 @@ path, in message order (so `quaternion_order: xyzw` for ROS orientations):
 Each topic is one stream (a tf pair on a TFMessage topic is its own stream, e.g. `/tf[world->tool0]`;
 the transform must be published directly between the two frames: the tree is not composed). Times are the
 messages' **header stamps** (`header.stamp`), not the bag's receive times; a topic without a header
-(std_msgs/String, Int32, ...) falls back to its receive times, with a `ReceiveTimeWarning`, as does a stream
+(std_msgs/String, Int32, ...) falls back to its receive times, with a logged warning, as does a stream
 with `stamp: receive`. Every time is in seconds from the bag's start (its first receive time).
 
 One bag is one episode (named after the bag), unless `split: {topic: NAME}` cuts it: every message on that
@@ -30,8 +30,8 @@ receive time) and keeps those stamped inside it.
 from __future__ import annotations
 
 import dataclasses
+import logging
 import re
-import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,15 +44,13 @@ from dataset_tools.convert.mapping import Mapping, StreamSpec
 from dataset_tools.convert.sources import EpisodeSource, SourceError
 from dataset_tools.errors import Problem, where
 
+logger = logging.getLogger(__name__)
+
 NS: Final = 1_000_000_000
 SPLIT_MARGIN_S: Final = 1.0
 _REF = re.compile(
     r"^(?P<topic>/[^.\[\]]*)(?:\[(?P<parent>[^\]]+?)->(?P<child>[^\]]+)\])?(?:\.(?P<path>.+))?$"
 )
-
-
-class ReceiveTimeWarning(UserWarning):
-    """A topic is timed by the bag's receive times (it has no header stamp, or `stamp: receive`)."""
 
 
 @dataclass(frozen=True)
@@ -175,11 +173,7 @@ class BagSource(EpisodeSource):
             why = (
                 "stamp: receive in the mapping" if spec.stamp == "receive" else "its messages have no header"
             )
-            warnings.warn(
-                f"topic '{key}' is timed by the bag's receive times ({why}), not header stamps",
-                ReceiveTimeWarning,
-                stacklevel=2,
-            )
+            logger.warning("topic '%s' is timed by the bag's receive times (%s), not header stamps", key, why)
         rec = np.asarray(receive, dtype=np.int64)  # (N,)
         st = np.asarray(stamps, dtype=np.int64) if use_header else None  # (N,)
         when = st if st is not None else rec

@@ -231,29 +231,76 @@ def _demo_key(name: str) -> tuple[int, str]:
     return (int(digits[-1]) if digits else -1, name)
 
 
-def expand_inputs(inputs: list[str | Path], mapping: Mapping) -> list[Path]:
-    """Files from files and folders (a folder: its files matching `episodes`, or every known extension)."""
+BAG_STORAGE_SUFFIXES = (".db3", ".mcap")  # ROS 2 bag storage files
+
+
+def is_bag_without_metadata(p: Path) -> bool:
+    """A folder with ROS 2 bag storage files but no metadata.yaml (an interrupted `ros2 bag record`)."""
+    return (
+        p.is_dir()
+        and not (p / "metadata.yaml").is_file()
+        and any(c.suffix in BAG_STORAGE_SUFFIXES for c in p.iterdir())
+    )
+
+
+def bag_without_metadata_problem(p: Path) -> Problem:
+    mcap = any(c.suffix == ".mcap" for c in p.iterdir())
+    return Problem(
+        message="ROS 2 bag folder without metadata.yaml (what an interrupted `ros2 bag record` leaves), "
+        "expected one: rosbags cannot read the storage file without it; rebuild it with "
+        f"`ros2 bag reindex {p}{' -s mcap' if mcap else ''}`",
+        **where(p),
+    )
+
+
+def _not_an_input(c: Path, bags: bool, exts: set[str]) -> Problem:
+    """Why an entry of an input folder is not converted."""
+    if is_bag_without_metadata(c):
+        return bag_without_metadata_problem(c)
+    if is_lerobot_dir(c):
+        why = "a LeRobot dataset inside an input folder: give it as an input of its own"
+    elif c.is_dir():
+        why = "a folder that is neither a ROS 2 bag (metadata.yaml) nor a LeRobot dataset (meta/info.json)"
+    elif bags:
+        why = f"not a bag (extension '{c.suffix}'), in a folder of bags"
+    else:
+        known = sorted(exts)
+        why = f"extension '{c.suffix}', expected one of {known} (or 'format:' / 'episodes:' in the mapping)"
+    return Problem(message=f"not an episode input: {why}", **where(c))
+
+
+def expand_inputs(
+    inputs: list[str | Path], mapping: Mapping, skipped: list[Problem] | None = None
+) -> list[Path]:
+    """Files from files and folders (a folder: its files matching `episodes`, or every known extension, or
+    its bags). Every other entry of a folder is appended to `skipped` with the reason (not with an
+    `episodes:` glob, which chooses; hidden entries and the mapping file itself are never inputs)."""
     files: list[Path] = []
+    mapping_file = Path(mapping.path).resolve() if Path(mapping.path).is_file() else None
     for item in inputs:
         p = Path(item)
-        if is_bag_dir(p) or is_lerobot_dir(p):
+        if is_bag_dir(p) or is_lerobot_dir(p) or is_bag_without_metadata(p) or not p.is_dir():
             files.append(p)
-        elif p.is_dir() and mapping.format in ("rosbag", None) and any(is_bag_dir(c) for c in p.iterdir()):
-            files += sorted(c for c in p.iterdir() if is_bag_dir(c) or c.suffix == ".bag")
-        elif p.is_dir():
-            if mapping.episodes:
-                files += sorted(p.glob(mapping.episodes))
-            else:
-                exts = {e for e, f in EXTENSIONS.items() if mapping.format in (None, f)}
-                files += sorted(f for f in p.iterdir() if f.suffix.lower() in exts)
-        else:
-            files.append(p)
+            continue
+        if mapping.episodes:
+            files += sorted(p.glob(mapping.episodes))
+            continue
+        entries = sorted(c for c in p.iterdir() if not c.name.startswith(".") and c.resolve() != mapping_file)
+        bags = mapping.format in ("rosbag", None) and any(is_bag_dir(c) for c in entries)
+        exts = {e for e, f in EXTENSIONS.items() if mapping.format in (None, f)}
+        for c in entries:
+            if (is_bag_dir(c) or c.suffix == ".bag") if bags else (c.is_file() and c.suffix.lower() in exts):
+                files.append(c)
+            elif skipped is not None:
+                skipped.append(_not_an_input(c, bags, exts))
     return files
 
 
 def iter_sources(path: Path, mapping: Mapping) -> Iterator[EpisodeSource]:
     """The episodes in one file (a bag or LeRobot dataset: a folder); `SourceError` if it cannot be opened."""
     repo_id = mapping.format == "lerobot" and not path.exists()  # a Hub repo id, resolved by LeRobot
+    if not repo_id and is_bag_without_metadata(path):
+        raise SourceError(bag_without_metadata_problem(path))
     if not repo_id and (
         not path.exists() or (path.is_dir() and not (is_bag_dir(path) or is_lerobot_dir(path)))
     ):

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import logging
+from contextlib import contextmanager
+
 import numpy as np
 import pytest
 
 from dataset_tools.cli import main
 from dataset_tools.convert import convert
-from dataset_tools.convert.bags import ReceiveTimeWarning, TopicData, write_bag
+from dataset_tools.convert.bags import TopicData, write_bag
 from dataset_tools.reader import read_episodes
 from dataset_tools.validate import validate
 
@@ -16,8 +19,17 @@ from .test_convert import write_mapping
 from .test_convert_streams import check_against_truth
 
 
+@contextmanager
+def receive_time_warning(caplog, topic: str):
+    """The one-line warning that `topic` is timed by the bag's receive times (logged, once per topic)."""
+    with caplog.at_level(logging.WARNING, logger="dataset_tools"):
+        yield
+    msgs = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert any(m.startswith(f"topic '{topic}' is timed by the bag's receive times") for m in msgs), msgs
+
+
 @pytest.mark.parametrize("storage", ["sqlite3", "mcap", "ros1"])
-def test_one_bag_per_episode(tmp_path, storage):
+def test_one_bag_per_episode(tmp_path, storage, caplog):
     recs = [mr.recording(seed=s, duration=2.5 + s) for s in range(2)]
     (tmp_path / "bags").mkdir()
     for i, r in enumerate(recs):
@@ -25,7 +37,7 @@ def test_one_bag_per_episode(tmp_path, storage):
             tmp_path / "bags" / (f"ep{i}.bag" if storage == "ros1" else f"ep{i}"), mr.bag_topics(r), storage
         )
     mp = write_mapping(tmp_path, mr.bag_mapping())
-    with pytest.warns(ReceiveTimeWarning, match="topic '/phase' is timed by the bag's receive times"):
+    with receive_time_warning(caplog, "/phase"):
         convert([tmp_path / "bags"], mp, tmp_path / "out")
     assert validate(tmp_path / "out").ok
     eps = read_episodes(tmp_path / "out")
@@ -34,7 +46,7 @@ def test_one_bag_per_episode(tmp_path, storage):
     assert eps[0].source.endswith("ep0.bag" if storage == "ros1" else "ep0")
 
 
-def test_tf_pose_derived_velocity_and_int_marker(tmp_path):
+def test_tf_pose_derived_velocity_and_int_marker(tmp_path, caplog):
     """Pose from /tf (world -> tool0, among other transforms), velocity by finite differences, the
     boundary from an Int32 marker topic, the commanded pose on a TransformStamped-free PoseStamped."""
     r = mr.recording(seed=5)
@@ -51,13 +63,13 @@ def test_tf_pose_derived_velocity_and_int_marker(tmp_path):
         velocity="derive",
         boundary={"topic": "/phase_id", "value": 1},
     )
-    with pytest.warns(ReceiveTimeWarning, match="'/phase_id'"):
+    with receive_time_warning(caplog, "/phase_id"):
         convert([tmp_path / "bag"], write_mapping(tmp_path, m), tmp_path / "out")
     (ep,) = read_episodes(tmp_path / "out")
     check_against_truth(ep, r, 10, vel_atol=1e-4)
 
 
-def test_one_bag_cut_into_episodes_by_a_marker_topic(tmp_path):
+def test_one_bag_cut_into_episodes_by_a_marker_topic(tmp_path, caplog):
     recs = [mr.recording(seed=s, t0=1_700_000_000.0 + 10 * s, duration=3.0) for s in range(3)]
     topics: dict[str, TopicData] = {}
     for name, d in mr.bag_topics(recs[0]).items():  # every topic: the three recordings one after the other
@@ -70,7 +82,7 @@ def test_one_bag_cut_into_episodes_by_a_marker_topic(tmp_path):
     topics["/episode"] = TopicData("string", np.array(starts), text=("start", "start", "start", "stop"))
     write_bag(tmp_path / "session", topics, "sqlite3")
     m = mr.bag_mapping(split={"topic": "/episode", "stop_value": "stop"})
-    with pytest.warns(ReceiveTimeWarning):
+    with receive_time_warning(caplog, "/phase"):
         convert([tmp_path / "session"], write_mapping(tmp_path, m), tmp_path / "out")
     eps = read_episodes(tmp_path / "out")
     assert [e.source for e in eps] == [f"{tmp_path / 'session'}#session_{i}" for i in range(3)]
@@ -87,7 +99,6 @@ def _fails(tmp_path, capsys, m, names) -> str:
     return err
 
 
-@pytest.mark.filterwarnings("ignore::dataset_tools.convert.bags.ReceiveTimeWarning")
 def test_bag_problems_listed_at_once(tmp_path, capsys):
     r = mr.recording(seed=0, duration=2.0)
     no_twist = mr.bag_topics(r)
@@ -129,7 +140,7 @@ def _example():
     return mod
 
 
-def test_worked_example_bags_convert_back_to_the_env_own_recording(tmp_path):
+def test_worked_example_bags_convert_back_to_the_env_own_recording(tmp_path, caplog):
     """examples/sim_to_bag.py: the sim's 500/100/10 Hz logs, converted back to 10 Hz, are the env's own
     10 Hz recording of the same episode (with the filter off; with it, all but the wrench)."""
     import yaml
@@ -139,7 +150,7 @@ def test_worked_example_bags_convert_back_to_the_env_own_recording(tmp_path):
     mapping = yaml.safe_load((tmp_path / "bags" / "mapping.yaml").read_text())
     for name, streams in (("filtered", {}), ("raw", {ex.TOPICS["wrench"]: {"lowpass_hz": 0}})):
         mp = write_mapping(tmp_path, {**mapping, "streams": streams}, f"{name}.yaml")
-        with pytest.warns(ReceiveTimeWarning, match="'/task_phase'"):
+        with receive_time_warning(caplog, "/task_phase"):
             convert([tmp_path / "bags"], mp, tmp_path / name)
         (ep,) = read_episodes(tmp_path / name)
         np.testing.assert_allclose(ep.states[:, 6:], rec.states[:, 6:], atol=1e-6)
