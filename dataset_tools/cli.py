@@ -201,6 +201,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("validate", help="check a dataset; non-zero exit listing every problem")
     p.add_argument("root", type=Path)
     p.add_argument("--no-load", action="store_true", help="skip the final LeRobotDataset load")
+    p.add_argument(
+        "--allow-findings",
+        action="store_true",
+        help="exit 0 when the only findings are physical-sanity ones (still listed)",
+    )
 
     p = sub.add_parser(
         "info", help="episodes, frames, phase lengths, success rate, hidden-state ranges, context"
@@ -316,10 +321,15 @@ def run(args: argparse.Namespace) -> int:
 
         rep = validate(args.root, load_with_lerobot=not args.no_load)
         print(rep.table())
-        if not rep.ok:
+        if rep.problems:
             print(f"\n{len(rep.problems)} problem(s):", file=sys.stderr)
             for pr in rep.problems:
                 print(f"  - {pr}", file=sys.stderr)
+        if rep.findings:
+            print(f"\n{len(rep.findings)} physical finding(s), each with its likely cause:", file=sys.stderr)
+            for pr in rep.findings:
+                print(f"  - {pr}", file=sys.stderr)
+        if rep.problems or (rep.findings and not args.allow_findings):
             return 1
     elif cmd == "info":
         from dataset_tools.info import format_summary, plot, summarize

@@ -6,6 +6,13 @@ present or absent consistently (feature and sidecar), the legacy episode context
 frame's equal to `schema.episode_context` of its episode, every episode fitting in it), the sidecar
 agreeing with the data, and that `LeRobotDataset` itself loads the folder.
 
+Physical sanity (`Report.findings`, from any source; each with its episode, frame and likely cause): the
+rotation vector's continuity (a step above `MAX_ROTATION_STEP`, a norm within `NEAR_PI` of pi), the stored
+linear velocity against the position's change at `fps` (a wrong time base), and the actions against the
+pose (absolute poses stored as displacements, a unit scale). Only gross inconsistencies are flagged: a check
+judges only where the signals explain each other at some scale (correlation above `MIN_CORRELATION`), so
+unrelated (e.g. random) data is not judged.
+
 The data is read one file at a time (LeRobot keeps each episode in one data file), so memory is bounded by
 one file whatever the number of episodes.
 
@@ -16,7 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 import numpy as np
 
@@ -24,8 +31,18 @@ from dataset_tools import schema
 from dataset_tools.episode import phase_problems
 from dataset_tools.errors import Problem, where
 from dataset_tools.reader import data_files, file_context, load_info, stack
+from dataset_tools.rotations import quat_conj, quat_mul, quat_to_rotvec, rotvec_to_quat
 
 CONTEXT_CHANNEL_NAMES = (*schema.STATE_NAMES, *schema.ACTION_NAMES, "phase", "valid")  # (C,)
+
+RATE_TOLERANCE: Final = 0.05  # the frames' median interval may be this share off 1 / fps
+MAX_ROTATION_STEP: Final = 0.5  # rad: the most a rotation-vector coordinate set may move in one frame
+NEAR_PI: Final = 0.2  # rad: a rotation-vector norm this close to pi is near its wrap-around
+MIN_CORRELATION: Final = 0.9  # signals judged against each other only where they agree in shape
+SCALE_TOLERANCE: Final = 1.5  # velocity vs the position's change: a fitted scale outside [1/1.5, 1.5]
+MIN_SPEED: Final = 1e-3  # m/s (rms): slower episodes are not judged on velocity
+MIN_TRAVEL: Final = 5e-3  # m (rms of p - p_0): smaller motions are not judged on actions
+ACTION_SCALE_TOLERANCE: Final = 10.0  # cumsum(actions) vs the pose change: a scale outside [0.1, 10]
 
 
 @dataclass
@@ -37,24 +54,35 @@ class EpisodeSummary:
     success: bool | None
     hidden: bool
     problems: int = 0
+    findings: int = 0
 
 
 @dataclass
 class Report:
     root: Path
     problems: list[Problem] = field(default_factory=list)
+    findings: list[Problem] = field(default_factory=list)  # physical sanity, each with its likely cause
     episodes: list[EpisodeSummary] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
+        """The dataset is well-formed and loads (what push, pull and training need); see `clean`."""
         return not self.problems
+
+    @property
+    def clean(self) -> bool:
+        """Well-formed and no physical finding either."""
+        return self.ok and not self.findings
 
     def table(self, max_rows: int = 50) -> str:
         head = f"{'episode':>7} {'frames':>6} {'explore':>7} {'skill':>5} {'success':>7} {'hidden':>6} status"
         lines = [head, "-" * len(head)]
         for s in self.episodes[:max_rows]:
             succ = "?" if s.success is None else ("yes" if s.success else "no")
-            status = "ok" if s.problems == 0 else f"{s.problems} problem(s)"
+            status = ", ".join(
+                [f"{n} {what}(s)" for n, what in ((s.problems, "problem"), (s.findings, "finding")) if n]
+            )
+            status = status or "ok"
             lines.append(
                 f"{s.episode_index:>7} {s.frames:>6} {s.n_exploration:>7} {s.n_skill:>5} {succ:>7} "
                 f"{'yes' if s.hidden else 'no':>6} {status}"
@@ -64,7 +92,15 @@ class Report:
         n = sum(s.frames for s in self.episodes)
         lines.append(
             f"{len(self.episodes)} episode(s), {n} frame(s): "
-            + ("OK" if self.ok else f"{len(self.problems)} problem(s)")
+            + (
+                "OK"
+                if self.clean
+                else ", ".join(
+                    f"{len(x)} {what}(s)"
+                    for x, what in ((self.problems, "problem"), (self.findings, "finding"))
+                    if x
+                )
+            )
         )
         return "\n".join(lines)
 
@@ -160,8 +196,9 @@ def _episode_problems(
     fps: float,
     context: np.ndarray | None,
     context_frames: int | None,
-) -> tuple[list[Problem], int, int]:
-    """Every problem of one episode's frames `g` (sorted by frame_index), and its phase lengths."""
+) -> tuple[list[Problem], int, int, list[Problem]]:
+    """Every problem of one episode's frames `g` (sorted by frame_index), its phase lengths, and its
+    physical findings."""
     P: list[Problem] = []
     T = len(g)
     arrays: dict[str, np.ndarray] = {}
@@ -218,7 +255,7 @@ def _episode_problems(
     elif T > 1 and np.max(np.abs(np.diff(ts) - 1.0 / fps)) > 1e-3:
         P.append(
             Problem(
-                message=f"timestamps not spaced 1/fps = {1 / fps:.4f} s",
+                message=f"timestamps not spaced 1/fps = {1 / fps:.4f} s" + _spacing_cause(ts, fps),
                 **where(data_file, i, "-", "timestamp"),
             )
         )
@@ -238,7 +275,132 @@ def _episode_problems(
                     **where(data_file, i, "-", schema.HIDDEN_STATE),
                 )
             )
-    return P, n_e, n_s
+    F: list[Problem] = []
+    if schema.OBS_STATE in arrays and schema.ACTION in arrays:
+        F = physical_findings(arrays[schema.OBS_STATE], arrays[schema.ACTION], fps, data_file, i)
+    return P, n_e, n_s, F
+
+
+def _spacing_cause(ts: np.ndarray, fps: float) -> str:
+    """The likely cause when the frames' median interval is more than `RATE_TOLERANCE` off 1 / fps."""
+    med = float(np.median(np.diff(ts)))
+    if abs(med * fps - 1.0) <= RATE_TOLERANCE:
+        return " (some intervals differ: a gap or jitter in the stored timestamps)"
+    return (
+        f": the median interval is {med:.6f} s ({1 / med:.3f} Hz), {abs(med * fps - 1):.0%} off; likely "
+        f"cause: info.json's fps ({fps:g}) is not the rate the frames were stored at"
+    )
+
+
+def _rotation_findings(r: np.ndarray, file: str, episode: int) -> list[Problem]:
+    """r (T, 3): rotation vectors of R_ref^T R. A step above `MAX_ROTATION_STEP` (a wrap at pi, or a
+    rotation too fast for the rate) and a norm within `NEAR_PI` of pi, first frame of each, with the count."""
+    out: list[Problem] = []
+    at = "observation.state[9:12]"
+    norm = np.linalg.norm(r, axis=1)  # (T,)
+    near = np.flatnonzero(norm > np.pi - NEAR_PI)
+    if near.size:
+        k = int(near[0])
+        out.append(
+            Problem(
+                message=f"rotation-vector norm {norm[k]:.3f} rad, "
+                f"{f'within {NEAR_PI:g} rad of' if norm[k] < np.pi + NEAR_PI else 'above'} pi, expected "
+                f"orientations well below pi from R_ref ({near.size} frame(s)); likely cause: orientation "
+                "near pi from the reference, where the rotation vector wraps by 2 pi: set "
+                "reference_quaternion (convert's mapping) to the tool's usual orientation, e.g. the first "
+                "pose",
+                **where(file, episode, k, at),
+            )
+        )
+    if r.shape[0] < 2:
+        return out
+    step = np.linalg.norm(np.diff(r, axis=0), axis=1)  # (T - 1,)
+    big = np.flatnonzero(step > MAX_ROTATION_STEP)
+    if big.size:
+        k = int(big[0])
+        q0, q1 = rotvec_to_quat(r[k : k + 2])  # (4,), (4,)
+        turn = float(np.linalg.norm(quat_to_rotvec(quat_mul(quat_conj(q0[None]), q1[None]))[0]))  # rad
+        cause = (
+            f"the rotation vector wrapped at pi (|r| {norm[k]:.3f} -> {norm[k + 1]:.3f} rad) while the tool "
+            f"turned {turn:.3f} rad: set reference_quaternion to the tool's usual orientation"
+            if turn < step[k] / 2
+            else f"the tool turned {turn:.3f} rad in one frame: too fast for the rate, or bad orientation "
+            "samples (check quaternion_order / the orientation columns)"
+        )
+        out.append(
+            Problem(
+                message=f"rotation vector moved {step[k]:.3f} rad in one frame, expected at most "
+                f"{MAX_ROTATION_STEP:g} ({big.size} such frame(s)); likely cause: {cause}",
+                **where(file, episode, k + 1, at),
+            )
+        )
+    return out
+
+
+def _fit(x: np.ndarray, y: np.ndarray) -> tuple[float, float]:
+    """(correlation, scale) of y ~ scale * x over every value (x, y (T, D))."""
+    xx, yy, xy = float(np.sum(x * x)), float(np.sum(y * y)), float(np.sum(x * y))
+    if xx == 0.0 or yy == 0.0:
+        return 0.0, 0.0
+    return xy / np.sqrt(xx * yy), xy / xx
+
+
+def _motion_findings(
+    states: np.ndarray, actions: np.ndarray, fps: float, file: str, episode: int
+) -> list[Problem]:
+    """The stored velocity against the position's change at `fps`, the actions against the pose."""
+    out: list[Problem] = []
+    T = states.shape[0]
+    p, v = states[:, 6:9], states[:, 12:15]  # (T, 3) m, m/s
+    if T >= 3 and np.sqrt(np.mean(np.sum(v * v, axis=1))) > MIN_SPEED:
+        dp = np.gradient(p, axis=0) * fps  # (T, 3) m/s if the frames are 1 / fps apart
+        corr, scale = _fit(v, dp)
+        if corr > MIN_CORRELATION and not 1 / SCALE_TOLERANCE <= scale <= SCALE_TOLERANCE:
+            out.append(
+                Problem(
+                    message=f"the position changes {scale:.3g} x as fast as the stored velocity says at "
+                    f"fps {fps:g} (fit over the episode, correlation {corr:.2f}), expected about 1x; likely "
+                    f"cause: frames recorded at about {fps / scale:.3g} Hz stored as {fps:g} fps (e.g. a "
+                    "table with timestamps converted before convert kept its measured rate: convert it "
+                    "again), or the velocity in other units than the position (scale.linear_velocity)",
+                    **where(file, episode, "-", "observation.state[12:15]"),
+                )
+            )
+    a = actions[:, :3]  # (T, 3) m
+    travel = p - p[:1]  # (T, 3)
+    size = float(np.median(np.linalg.norm(p, axis=1)))  # m
+    off = float(np.median(np.linalg.norm(a - p, axis=1)))  # m
+    if T >= 2 and size > MIN_TRAVEL and off < 0.1 * size:
+        out.append(
+            Problem(
+                message=f"actions equal the position within {off:.3g} m (median, |position| {size:.3g} m), "
+                "expected per-step displacements of the target; likely cause: absolute target poses "
+                "stored as actions: map the commanded pose as 'target:' "
+                "(convert then takes its per-step difference)",
+                **where(file, episode, "-", schema.ACTION),
+            )
+        )
+    elif T >= 3 and np.sqrt(np.mean(np.sum(travel * travel, axis=1))) > MIN_TRAVEL:
+        corr, scale = _fit(travel, np.cumsum(a, axis=0))
+        if corr > MIN_CORRELATION and not 1 / ACTION_SCALE_TOLERANCE <= scale <= ACTION_SCALE_TOLERANCE:
+            out.append(
+                Problem(
+                    message=f"the actions add up to {scale:.3g} x the position change they command (fit of "
+                    f"cumsum(action) to the position, correlation {corr:.2f}), expected about 1x; likely "
+                    "cause: the actions in other units than the pose (scale.action_position)",
+                    **where(file, episode, "-", schema.ACTION),
+                )
+            )
+    return out
+
+
+def physical_findings(
+    states: np.ndarray, actions: np.ndarray, fps: float, file: str, episode: int
+) -> list[Problem]:
+    """Every physical-sanity finding of one episode: states (T, 18), actions (T, 6) as stored."""
+    return _rotation_findings(states[:, 9:12], file, episode) + _motion_findings(
+        states, actions, fps, file, episode
+    )
 
 
 def validate(root: str | Path, load_with_lerobot: bool = True) -> Report:
@@ -313,7 +475,8 @@ def validate(root: str | Path, load_with_lerobot: bool = True) -> Report:
             file_of[i] = data_file
             g = g.sort_values("frame_index")
             ctx = None if context is None else context[g.index.to_numpy()]
-            probs, n_e, n_s = _episode_problems(g, i, data_file, dims, fps, ctx, context_frames)
+            probs, n_e, n_s, finds = _episode_problems(g, i, data_file, dims, fps, ctx, context_frames)
+            rep.findings += finds
             row = side.get(i)
             if side and row is None:
                 probs.append(
@@ -340,6 +503,7 @@ def validate(root: str | Path, load_with_lerobot: bool = True) -> Report:
                     None if row is None else bool(row.get("success", True)),
                     has_hidden_feat or (row is not None and row.get("hidden_state") is not None),
                     len(probs),
+                    len(finds),
                 )
             )
     rep.episodes.sort(key=lambda e: e.episode_index)

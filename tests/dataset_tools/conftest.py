@@ -19,8 +19,10 @@ def make_episode(
     hidden: bool = True,
     success: bool = True,
 ) -> dict:
+    states = rng.normal(size=(T, 18))
+    states[:, 9:12] *= 0.05  # orientations near R_ref, as a real task's (validate checks their continuity)
     return {
-        "states": rng.normal(size=(T, 18)).astype(np.float32),
+        "states": states.astype(np.float32),
         "actions": rng.normal(scale=0.01, size=(T, 6)).astype(np.float32),
         "phases": (np.arange(T) >= k).astype(np.float32),
         "hidden_state": rng.uniform(-0.1, 0.1, size=3).astype(np.float32) if hidden else None,
