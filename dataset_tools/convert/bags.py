@@ -141,6 +141,7 @@ class BagSource(EpisodeSource):
         if ref.topic not in self.bag.types:
             raise self._err(field, f"no topic '{ref.topic}' in the bag; topics: {self.columns()}")
         receive, stamps, leaves = [], [], []
+        pairs: set[tuple[str, str]] = set()  # the (parent, child) pairs a TFMessage topic has
         for t, msg in self.bag.read(ref.topic, self._read_window()):
             items = [msg]
             if ref.parent is not None:
@@ -150,6 +151,7 @@ class BagSource(EpisodeSource):
                         f"'{ref.stream}': [parent->child] is for tf2_msgs/TFMessage topics, "
                         f"'{ref.topic}' is {self.bag.types[ref.topic]}",
                     )
+                pairs.update((tr.header.frame_id, tr.child_frame_id) for tr in msg.transforms)
                 items = [
                     tr for tr in msg.transforms
                     if tr.header.frame_id == ref.parent and tr.child_frame_id == ref.child
@@ -165,7 +167,8 @@ class BagSource(EpisodeSource):
             raise self._err(
                 field,
                 f"no transform {ref.parent} -> {ref.child} on '{ref.topic}' in this episode: expected "
-                "one published directly between these two frames (the tf tree is not composed)",
+                "one published directly between these two frames (the tf tree is not composed); the pairs "
+                f"there are: {', '.join(f'{a} -> {b}' for a, b in sorted(pairs)) or 'none'}",
             )
         use_header = spec.stamp == "header" and leaves and all(s is not None for s in stamps)
         if not use_header and key not in self.bag.warned:

@@ -445,9 +445,10 @@ class _Builder:
         if probs and any(k in b for k in ("time", "offset", "topic")):
             kind = next(k for k in ("time", "offset", "topic") if k in b)
             span = "" if clock is None else f" (frames from {clock[0]:.6f} s to {clock[-1]:.6f} s)"
+            value = b[kind] if kind == "topic" else _per_episode(b[kind], s.name)  # this episode's
             probs = [
                 Problem(
-                    message=f"boundary {kind} {b[kind]!r} leaves one part empty, expected a boundary "
+                    message=f"boundary {kind} {value!r} leaves one part empty, expected a boundary "
                     f"strictly inside the episode{span}",
                     **where(s.file, s.name, "-", schema.PHASE),
                 )

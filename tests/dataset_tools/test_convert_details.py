@@ -5,13 +5,17 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
 import pandas as pd
 import pytest
 
+from dataset_tools.cli import main
 from dataset_tools.convert import convert
+from dataset_tools.convert.bags import TopicData, write_bag
 from dataset_tools.errors import DatasetInputError
 
-from .test_convert import check_converted, tabular_mapping, truth, write_mapping
+from . import multirate as mr
+from .test_convert import check_converted, tabular_mapping, truth, write_csvs, write_mapping
 
 
 def test_space_separated_csv_with_a_delimiter(tmp_path):
@@ -33,3 +37,49 @@ def test_a_semicolon_delimiter_and_a_bad_one(tmp_path):
     check_converted(tmp_path / "out", [e])
     with pytest.raises(DatasetInputError, match=re.escape("field 'delimiter': 3, expected the CSV column")):
         convert([tmp_path / "logs"], write_mapping(tmp_path, tabular_mapping(delimiter=3)), tmp_path / "o2")
+
+
+def test_a_boundary_time_error_prints_that_episodes_value(tmp_path):
+    eps = [truth(s) for s in range(2)]
+    write_csvs(tmp_path / "logs", eps)  # t = 100.0 .. 101.4 s
+    b = {"offset": {"ep_000": 0.5, "ep_001": 9.0}}
+    mp = write_mapping(tmp_path, tabular_mapping(boundary=b))
+    with pytest.raises(DatasetInputError) as e:
+        convert([tmp_path / "logs"], mp, tmp_path / "out")
+    assert "1 problem(s)" in str(e.value)
+    assert (
+        "episode ep_001, row -, field 'observation.phase': boundary offset 9.0 leaves one part empty, "
+        "expected a boundary strictly inside the episode (frames from 100.000000 s to 101.400000 s)"
+    ) in str(e.value)  # was: boundary offset {'ep_000': 0.5, 'ep_001': 9.0}
+
+
+def test_no_transform_lists_the_pairs_the_topic_has(tmp_path):
+    r = mr.recording(seed=5, duration=2.0)
+    topics = mr.bag_topics(r)
+    pose = np.concatenate([r.pos, r.quat], 1)
+    topics["/tf"] = TopicData("tf", r.pose_t, pose, frames=("base_link", "tool0"))
+    write_bag(tmp_path / "bag", topics)
+    m = mr.bag_mapping(
+        position="/tf[world->tool0].transform.translation",
+        orientation={"quaternion": "/tf[world->tool0].transform.rotation"},
+    )
+    msg = (
+        "no transform world -> tool0 on '/tf' in this episode: expected one published directly between these "
+        "two frames (the tf tree is not composed); the pairs there are: base_link -> tool0"
+    )
+    with pytest.raises(DatasetInputError, match=re.escape(msg)):
+        convert([tmp_path / "bag"], write_mapping(tmp_path, m), tmp_path / "out")
+
+
+def test_the_receive_time_warning_is_one_clean_line(tmp_path, capsys):
+    write_bag(tmp_path / "bag", mr.bag_topics(mr.recording(duration=2.0)))
+    mp = write_mapping(tmp_path, mr.bag_mapping())
+    assert main(["convert", "--mapping", str(mp), "--input", str(tmp_path / "bag"), "--root",
+                 str(tmp_path / "out")]) == 0  # fmt: skip
+    err = capsys.readouterr().err
+    line = (
+        "warning: topic '/phase' is timed by the bag's receive times (its messages have no header), not "
+        "header stamps\n"
+    )
+    assert line in err and err.count("/phase") == 1
+    assert "Warning" not in err and "warnings.warn" not in err  # was: a UserWarning with its source line
