@@ -83,6 +83,8 @@ class Conversion:
                         probs += self._check(ep)
                     if ep is not None and built.coverage is not None:
                         self._report_coverage(ep, built.coverage, src.name)
+                    if ep is not None and built.wrench_frame is not None:
+                        ep.extra.update(built.wrench_frame)
                     self.problems += probs
                     self.count += 1
                     if ep is not None and not self.problems:

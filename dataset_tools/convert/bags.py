@@ -43,6 +43,7 @@ from dataset_tools import schema
 from dataset_tools.convert.mapping import Mapping, StreamSpec
 from dataset_tools.convert.sources import EpisodeSource, SourceError
 from dataset_tools.errors import Problem, where
+from dataset_tools.rotations import quat_conj
 
 logger = logging.getLogger(__name__)
 
@@ -154,7 +155,8 @@ class BagSource(EpisodeSource):
                 pairs.update((tr.header.frame_id, tr.child_frame_id) for tr in msg.transforms)
                 items = [
                     tr for tr in msg.transforms
-                    if tr.header.frame_id == ref.parent and tr.child_frame_id == ref.child
+                    if _same_frame(tr.header.frame_id, ref.parent)
+                    and _same_frame(tr.child_frame_id, ref.child)
                 ]  # fmt: skip
             for it in items:
                 flat: dict[str, Any] = {}
@@ -234,6 +236,46 @@ class BagSource(EpisodeSource):
             raise self._err(field, f"'{ref.stream}.{text[0]}' is text ({first[text[0]]!r}), expected numbers")
         return np.array([[float(lv[k]) for k in names] for lv in tp.leaves], dtype=np.float64)  # (N, k)
 
+    def frame_of(self, refs: Any, field: str, m: Mapping) -> str | None:
+        """A tf pair's parent, or the `header.frame_id` of the topic's messages (one frame per topic)."""
+        b = _first_ref(refs)
+        if b is None:
+            return None
+        if b.parent is not None:
+            return b.parent.strip("/")
+        tp = self.topic(b, field, m.streams.get(b.stream, StreamSpec(name=b.stream)))
+        if not tp.leaves or "header.frame_id" not in tp.leaves[0]:
+            return None
+        frames = sorted({str(lv.get("header.frame_id", "")).strip("/") for lv in tp.leaves})
+        if len(frames) > 1:
+            raise self._err(
+                field,
+                f"'{b.topic}' messages in frames {frames} (header.frame_id), expected one frame per topic",
+            )
+        return frames[0] or None
+
+    def child_frame_of(self, refs: Any) -> str | None:
+        b = _first_ref(refs)
+        return None if b is None or b.child is None else b.child.strip("/")
+
+    def rotation(self, parent: str, child: str, m: Mapping) -> tuple[np.ndarray, np.ndarray, str] | None:
+        """The orientation of `child` in `parent` from a transform published directly between them (either
+        way round) on a tf2_msgs/TFMessage topic (/tf, /tf_static, ...)."""
+        for topic, msgtype in sorted(self.bag.types.items()):
+            if not msgtype.endswith("TFMessage"):
+                continue
+            for a, c, inverse in ((parent, child, False), (child, parent, True)):
+                ref = BagRef(topic, a, c, "transform.rotation")
+                try:
+                    tp = self.topic(ref, "wrench", StreamSpec(name=ref.stream))
+                except SourceError:
+                    continue
+                q = self._values(tp, ref, "wrench")[:, [3, 0, 1, 2]]  # (N, 4) xyzw -> wxyz
+                when = tp.stamps if tp.stamps is not None else tp.receive
+                how = f"{topic} {a} -> {c}" + (", inverted" if inverse else "")
+                return self.seconds(when), quat_conj(q) if inverse else q, how
+        return None
+
     def event_time(self, topic: str, value: Any) -> float:
         """The first marker on `topic` in this episode (with data == `value` if given), in s."""
         ref = BagRef(topic, None, None, "")
@@ -249,6 +291,15 @@ class BagSource(EpisodeSource):
             + ("" if value is None else f" with data {value!r}")
             + f" in this episode (data seen: {got}); expected one message marking the start of the skill",
         )
+
+
+def _same_frame(a: str, b: str | None) -> bool:
+    """tf frame names, with or without ROS 1's leading '/'."""
+    return b is not None and a.strip("/") == b.strip("/")
+
+
+def _first_ref(refs: Any) -> BagRef | None:
+    return parse_ref(str(refs) if isinstance(refs, str) else str(next(iter(refs))))
 
 
 def _same(data: Any, value: Any) -> bool:
@@ -333,7 +384,8 @@ BAG_STORAGES: Final = ("sqlite3", "mcap", "ros1")
 @dataclass(frozen=True)
 class TopicData:
     """One topic to write: `kind` wrench (N, 6) | pose (N, 7: x y z qw qx qy qz) | twist (N, 6) |
-    tf (N, 7, as pose; `frames` = (parent, child)) | string (`text`) | int32 (N, 1); times (N,) s."""
+    tf (N, 7, as pose; `frames` = (parent, child)) | string (`text`) | int32 (N, 1); times (N,) s. A
+    wrench, pose or twist is stamped in frame `frames[0]` (header.frame_id)."""
 
     kind: str
     times: np.ndarray
@@ -377,7 +429,7 @@ def write_bag(path: str | Path, topics: dict[str, TopicData], storage: str = "sq
             w = T["geometry_msgs/msg/Wrench"](
                 force=V3(x=v[0], y=v[1], z=v[2]), torque=V3(x=v[3], y=v[4], z=v[5])
             )
-            return T[types["wrench"]](header=header(ns, "ft"), wrench=w)
+            return T[types["wrench"]](header=header(ns, d.frames[0]), wrench=w)
         if d.kind in ("pose", "tf"):
             assert v is not None
             q = Q(x=v[4], y=v[5], z=v[6], w=v[3])
@@ -385,7 +437,7 @@ def write_bag(path: str | Path, topics: dict[str, TopicData], storage: str = "sq
                 p = T["geometry_msgs/msg/Pose"](
                     position=T["geometry_msgs/msg/Point"](x=v[0], y=v[1], z=v[2]), orientation=q
                 )
-                return T[types["pose"]](header=header(ns, "world"), pose=p)
+                return T[types["pose"]](header=header(ns, d.frames[0]), pose=p)
             tr = T["geometry_msgs/msg/Transform"](translation=V3(x=v[0], y=v[1], z=v[2]), rotation=q)
             st = T["geometry_msgs/msg/TransformStamped"](
                 header=header(ns, d.frames[0]), child_frame_id=d.frames[1], transform=tr
@@ -396,7 +448,7 @@ def write_bag(path: str | Path, topics: dict[str, TopicData], storage: str = "sq
             tw = T["geometry_msgs/msg/Twist"](
                 linear=V3(x=v[0], y=v[1], z=v[2]), angular=V3(x=v[3], y=v[4], z=v[5])
             )
-            return T[types["twist"]](header=header(ns, "world"), twist=tw)
+            return T[types["twist"]](header=header(ns, d.frames[0]), twist=tw)
         if d.kind == "string":
             return T[types["string"]](data=d.text[i])
         assert v is not None

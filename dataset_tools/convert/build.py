@@ -10,6 +10,7 @@ Letters: T = frames of the episode (rows, or ticks of the control clock), N = sa
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,11 +20,11 @@ import numpy as np
 
 from dataset_tools import schema
 from dataset_tools.convert import resample as rs
-from dataset_tools.convert.mapping import DERIVE, TIME_UNITS, Mapping, Orientation
+from dataset_tools.convert.mapping import DERIVE, TIME_UNITS, TOOL_FRAME, Mapping, Orientation
 from dataset_tools.convert.sources import EpisodeSource, SourceError
 from dataset_tools.episode import Episode, phase_problems
 from dataset_tools.errors import Problem, where
-from dataset_tools.rotations import relative_rotvec, rotvec_to_quat
+from dataset_tools.rotations import quat_conj, quat_mul, relative_rotvec, rotvec_to_quat
 
 RATE_MISMATCH: Final = 0.05  # a table's rows may be this share off `fps` (jitter) and still be its frames
 
@@ -120,6 +121,14 @@ class RowReader:
 
     def value(self, key: str) -> np.ndarray | None:
         return self.values.get(key)
+
+    def samples(self, key: str) -> tuple[np.ndarray | None, np.ndarray] | None:
+        """A declared field's raw samples: (its times in s, None for rows; (N, D) values)."""
+        return None if key not in self.values else (None, self.values[key])
+
+    def replace(self, key: str, values: np.ndarray) -> None:
+        """Put transformed raw samples (same shape) in place of a declared field's."""
+        self.values[key] = values
 
     def clock(self) -> np.ndarray | None:
         """(T,) times of the frames in s (None: the mapping has no timestamps)."""
@@ -223,12 +232,23 @@ class StreamReader(RowReader):
     def clock(self) -> np.ndarray | None:
         return self.ticks
 
+    def samples(self, key: str) -> tuple[np.ndarray | None, np.ndarray] | None:
+        if key not in self.signals:
+            return None
+        s = self.signals[key][0]
+        return s.times, s.values
+
+    def replace(self, key: str, values: np.ndarray) -> None:
+        s, f, cutoff, gap = self.signals[key]
+        self.signals[key] = (dataclasses.replace(s, values=values), f, cutoff, gap)
+
 
 class _Builder:
     def __init__(self, src: EpisodeSource, m: Mapping) -> None:
         self.src, self.m = src, m
         self.problems: list[Problem] = []
         self.rate: float | None = None  # Hz: a table's rows, measured from its times (no resampling)
+        self.wrench_frame: dict[str, str] | None = None  # the frame read or declared, and what was done
         self.timed = m.resample or src.own_times
         self.r: RowReader = (StreamReader if self.timed else RowReader)(src, m, self.problems)
 
@@ -285,6 +305,55 @@ class _Builder:
         if m.success is not None:
             r.declare("success", m.success, "success", 1, "hold")
 
+    def wrench_to_base(self) -> None:
+        """Express the wrench in the base frame, on its raw samples (before any filter): the frame is the
+        mapping's `wrench_frame`, else what the recording says (a bag's header.frame_id), else the base;
+        the base is `base_frame`, else the pose's frame, else "world". A wrench in the tool's frame is
+        rotated by the EE orientation, one in another frame by a transform the recording has (tf); any
+        other frame is refused. Force and torque are rotated (the torque stays about the sensor's origin)."""
+        m, src, r = self.m, self.src, self.r
+        if not self.timed and r.T == 0:
+            return  # an empty table: refused below
+        keys = ["wrench"] if m.wrench is not None else ["force", "torque"]
+        try:
+            said = src.frame_of(m.wrench if m.wrench is not None else m.force, keys[0], m)
+            base = m.base_frame or src.frame_of(m.position, "position", m) or "world"
+        except SourceError as e:
+            self.problems.append(e.problem)
+            return
+        frame = m.wrench_frame or said or base
+        origin = "wrench_frame in the mapping" if m.wrench_frame else "header.frame_id" if said else "assumed"
+        self.wrench_frame = {"wrench_frame": frame, "wrench_stored_in": base, "wrench_transform": "none"}
+        if frame == base:
+            return
+        ee = src.child_frame_of(m.position)
+        if frame in (TOOL_FRAME, ee):
+            o = r.samples("orientation")
+            rot: tuple[np.ndarray | None, np.ndarray] | None = o
+            how = "the EE orientation"
+        else:
+            found = src.rotation(base, frame, m)
+            rot = None if found is None else (found[0], found[1])
+            how = "" if found is None else found[2]
+        if rot is None:
+            self.err(
+                keys[0],
+                f"wrench in frame '{frame}' ({origin}), not the base frame '{base}', and the recording has "
+                f"no transform {base} -> {frame} to express it in '{base}': record one (e.g. on /tf_static), "
+                f"set `wrench_frame: {TOOL_FRAME}` if the sensor's axes are the tool's, or `wrench_frame: "
+                f"{base}` if the wrench is in the base frame already",
+            )
+            return
+        for key in keys:
+            got = r.samples(key)
+            if got is None:
+                return
+            t, v = got
+            q = rot[1] if t is None or rot[0] is None else _orientation_at(rot[0], rot[1], t)  # (N, 4)
+            parts = [rotate(q, v[:, i : i + 3]) for i in range(0, v.shape[1], 3)]  # (N, 3) each
+            r.replace(key, np.concatenate(parts, axis=1))
+        self.wrench_frame["wrench_transform"] = how
+
     def _phase_values(self, v: np.ndarray) -> tuple[np.ndarray | None, tuple[str, int | None] | None]:
         b = self.m.boundary
         skill = float(b.get("skill_value", schema.PHASE_SKILL))
@@ -303,6 +372,8 @@ class _Builder:
         m, s, r = self.m, self.src, self.r
         sc = m.scale.get
         self.declare()
+        if not self.problems:
+            self.wrench_to_base()
         if not self.timed and r.T == 0:
             self.err(
                 schema.OBS_STATE,
@@ -467,6 +538,21 @@ class Built:
     problems: list[Problem]
     rate: float | None = None
     coverage: rs.Coverage | None = None
+    wrench_frame: dict[str, str] | None = None  # for the sidecar: the wrench's frame and its transform
+
+
+def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(N, 4) wxyz and (N, 3) vectors in the rotated frame -> (N, 3) the same vectors in the outer frame."""
+    pure = np.concatenate([np.zeros((v.shape[0], 1)), v], axis=1)  # (N, 4)
+    return quat_mul(quat_mul(q, pure), quat_conj(q))[:, 1:]  # (N, 3)
+
+
+def _orientation_at(t: np.ndarray, q: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """(N,) times and (N, 4) orientations -> (M, 4) at times `at` (slerp, held beyond the ends; one
+    sample, e.g. a static transform: everywhere)."""
+    if t.shape[0] == 1:
+        return np.repeat(q, at.shape[0], axis=0)  # (M, 4)
+    return rs.slerp(t, q, at)  # (M, 4)
 
 
 def whole_rate(rate: float) -> int | None:
@@ -480,4 +566,4 @@ def episode_from_source(src: EpisodeSource, mapping: Mapping) -> Built:
     b = _Builder(src, mapping)
     ep = b.build()
     cov = b.r.coverage if isinstance(b.r, StreamReader) else None
-    return Built(ep, b.problems, b.rate, cov)
+    return Built(ep, b.problems, b.rate, cov, b.wrench_frame)

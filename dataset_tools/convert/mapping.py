@@ -75,6 +75,8 @@ KNOWN_KEYS = {
     "split",
     "max_trim",
     "delimiter",
+    "wrench_frame",
+    "base_frame",
 }
 # What a stream's `fields:` may name ("target" is the commanded pose, "phase" the boundary's phase column).
 FIELDS = (
@@ -96,6 +98,7 @@ STREAM_KEYS = {"timestamp", "fields", "max_gap", "lowpass_hz", "stamp"}
 BOUNDARY_KINDS = ("phase_column", "index", "time", "offset", "topic")
 DEFAULT_MAX_TRIM = 0.1  # share of an episode the common clock may drop before the episode is refused
 DERIVE = "derive"  # velocity: derive -> finite differences of the pose stream
+TOOL_FRAME = "tool"  # wrench_frame: the sensor's axes are the tool's (rotated by the EE orientation)
 
 
 @dataclass
@@ -152,6 +155,8 @@ class Mapping:
     split: dict[str, Any] | None = None  # bags: {topic: NAME[, stop_value: V]}, one bag cut into episodes
     fps_given: bool = False  # False: `fps` is the default (a LeRobot input then keeps its own rate)
     max_trim: float = DEFAULT_MAX_TRIM  # streams: the share of an episode's span the clock may drop
+    wrench_frame: str | None = None  # the wrench's frame (None: the bag's header.frame_id, else the base)
+    base_frame: str | None = None  # the world/base frame (None: the pose's frame, else "world")
     delimiter: str | None = None  # CSV: the column separator (None: ","; " ": runs of whitespace)
     fps_origin: str | None = None  # where a given `fps` came from, for messages (None: the mapping's `fps:`)
     resample: bool = False  # True: streams with their own times, resampled onto the fps clock
@@ -257,6 +262,16 @@ def parse_mapping(raw: Any, path: str = "<mapping>") -> Mapping:
             bad("max_trim", f"{mt!r}, expected a share of the episode between 0 and 1 (e.g. 0.1)")
         else:
             m.max_trim = float(mt)
+    for k in ("wrench_frame", "base_frame"):
+        if k in raw:
+            fr = raw[k]
+            if not isinstance(fr, str) or not fr.strip("/"):
+                bad(
+                    k,
+                    f"{fr!r}, expected a frame name (e.g. world, base_link, tool0; wrench_frame also 'tool')",
+                )
+            else:
+                setattr(m, k, fr.strip("/"))
     if "delimiter" in raw:
         d = raw["delimiter"]
         if not isinstance(d, str) or d == "" or d == "\n":

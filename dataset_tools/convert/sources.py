@@ -81,6 +81,19 @@ class EpisodeSource:
         unit = 1.0 if self.own_times else TIME_UNITS[m.time_unit]
         return t[:, 0] * unit, v, spec
 
+    def frame_of(self, refs: Any, field: str, m: Mapping) -> str | None:
+        """The frame the values of `refs` are expressed in, as the recording says (None: it does not)."""
+        return None
+
+    def child_frame_of(self, refs: Any) -> str | None:
+        """The frame whose pose `refs` are, as the recording says (a tf pair's child; None: it does not)."""
+        return None
+
+    def rotation(self, parent: str, child: str, m: Mapping) -> tuple[np.ndarray, np.ndarray, str] | None:
+        """(N,) times s and (N, 4) wxyz orientations of frame `child` in `parent` recorded in the input,
+        and where they came from; None: the input has none."""
+        return None
+
     def event_time(self, topic: str, value: Any) -> float:
         """Time (s) of the first marker message on `topic` (with data == `value` if given): bags only."""
         raise self._err(schema.PHASE, f"boundary 'topic' {topic!r} needs a ROS bag input")
