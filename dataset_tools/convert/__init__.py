@@ -79,6 +79,15 @@ class Conversion:
                     ep, probs = built.episode, built.problems
                     if built.rate is not None and not self.m.fps_given:
                         probs += self._take_rate(built.rate, src.file, src.name)
+                    if built.reference is not None and self.m.reference_quaternion is None and not probs:
+                        self.m = self.m.with_reference(
+                            built.reference, f"the first pose of episode {src.name}"
+                        )
+                        logger.info(
+                            "reference orientation R_ref (w, x, y, z) = [%s]: the first pose of episode %s",
+                            ", ".join(f"{v:.6f}" for v in built.reference),
+                            src.name,
+                        )
                     if ep is not None:
                         probs += self._check(ep)
                     if ep is not None and built.coverage is not None:
@@ -214,6 +223,8 @@ def convert(
                 or ("the mapping, --fps or the input" if m.fps_given else "default"),
                 "resampled": m.resample,
                 "skipped_inputs": [f"{p.file}: {p.message}" for p in run.skipped],
+                "reference_quaternion": run.m.reference_quaternion,
+                "reference_from": run.m.reference_origin or "the mapping",
             }
         )
     return root

@@ -25,6 +25,7 @@ from dataset_tools.convert.sources import EpisodeSource, SourceError
 from dataset_tools.episode import Episode, phase_problems
 from dataset_tools.errors import Problem, where
 from dataset_tools.rotations import quat_conj, quat_mul, relative_rotvec, rotvec_to_quat
+from dataset_tools.validate import NEAR_PI
 
 RATE_MISMATCH: Final = 0.05  # a table's rows may be this share off `fps` (jitter) and still be its frames
 
@@ -249,6 +250,7 @@ class _Builder:
         self.problems: list[Problem] = []
         self.rate: float | None = None  # Hz: a table's rows, measured from its times (no resampling)
         self.wrench_frame: dict[str, str] | None = None  # the frame read or declared, and what was done
+        self.reference: list[float] | None = None  # R_ref (w, x, y, z) taken from this episode's first pose
         self.timed = m.resample or src.own_times
         self.r: RowReader = (StreamReader if self.timed else RowReader)(src, m, self.problems)
 
@@ -405,7 +407,11 @@ class _Builder:
             [lin, 1.0 if m.velocity == DERIVE else sc("angular_velocity", 1.0)], 3
         )  # (T, 6)
         pos = pos * sc("position", 1.0)  # (T, 3)
-        rot = relative_rotvec(q, m.reference_quaternion)  # (T, 3) rotation vector of R_ref^T R
+        if m.reference_quaternion is None:  # the default: R_ref = the dataset's first pose (this one's)
+            self.reference = [float(v) for v in q[0]]
+        ref = np.asarray(m.reference_quaternion if m.reference_quaternion is not None else self.reference)
+        rot = relative_rotvec(q, ref)  # (T, 3) rotation vector of R_ref^T R
+        self._check_continuity(rot, q)
         a_scale = np.repeat([sc("action_position", sc("position", 1.0)), sc("action_rotation", 1.0)], 3)
         if m.action is not None:
             action = v("action")
@@ -417,7 +423,7 @@ class _Builder:
             if tp is None or tq is None:
                 return None
             tp = tp * sc("action_position", sc("position", 1.0))
-            target = np.concatenate([tp, relative_rotvec(tq, m.reference_quaternion)], axis=1)  # (T, 6) c_t
+            target = np.concatenate([tp, relative_rotvec(tq, ref)], axis=1)  # (T, 6) c_t
             prev = np.concatenate([np.concatenate([pos[:1], rot[:1]], axis=1), target[:-1]])  # (T, 6)
             action = target - prev  # a_0 = c_0 - pose_0, a_t = c_t - c_{t-1}
         phases = self.phases()
@@ -436,6 +442,40 @@ class _Builder:
             success=success,
             task=m.task,
             source=f"{s.file}#{s.name}" if s.name != Path(s.file).stem else s.file,
+        )
+
+    def _check_continuity(self, rot: np.ndarray, q: np.ndarray) -> None:
+        """Refuse a rotation vector within `NEAR_PI` of pi (rot (T, 3), q (T, 4) world wxyz): there it wraps
+        by 2 pi from one frame to the next (a silent flip of the state and of the actions). The fix names
+        this episode's mean orientation as a reference when that keeps the episode away from pi."""
+        norm = np.linalg.norm(rot, axis=1)  # (T,)
+        near = np.flatnonzero(norm > np.pi - NEAR_PI)
+        if not near.size:
+            return
+        k = int(near[0])
+        clock = self.r.clock()
+        at = k if clock is None else f"{k} (t={clock[k]:.6f} s)"
+        qa = q * np.where(q @ q[0] < 0, -1.0, 1.0)[:, None]  # (T, 4) on q[0]'s hemisphere
+        mean = qa.sum(axis=0) / np.linalg.norm(qa.sum(axis=0))  # (4,) the chordal mean
+        spread = float(np.linalg.norm(relative_rotvec(q, mean), axis=1).max())  # rad
+        origin = self.m.reference_origin or (
+            "the mapping's reference_quaternion"
+            if self.m.reference_quaternion is not None
+            else "this first pose"
+        )
+        fix = (
+            f"set reference_quaternion: [{', '.join(f'{v:.6f}' for v in mean)}] in the mapping (this "
+            f"episode's mean orientation: it keeps the episode within {spread:.3f} rad)"
+            if spread < np.pi - NEAR_PI
+            else f"the episode turns too far for one reference (at least {spread:.3f} rad from its mean "
+            "orientation): cut it where it turns"
+        )
+        self.err(
+            "orientation",
+            f"rotation vector norm {norm[k]:.3f} rad, within {NEAR_PI:g} rad of pi from R_ref ({origin}) "
+            f"({near.size} frame(s)), expected below {np.pi - NEAR_PI:.3f}: there it wraps by 2 pi from one "
+            f"frame to the next; {fix}",
+            at,
         )
 
     def _check_row_times(self) -> None:
@@ -539,6 +579,7 @@ class Built:
     rate: float | None = None
     coverage: rs.Coverage | None = None
     wrench_frame: dict[str, str] | None = None  # for the sidecar: the wrench's frame and its transform
+    reference: list[float] | None = None  # R_ref (w, x, y, z) taken from its first pose (no reference given)
 
 
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -566,4 +607,4 @@ def episode_from_source(src: EpisodeSource, mapping: Mapping) -> Built:
     b = _Builder(src, mapping)
     ep = b.build()
     cov = b.r.coverage if isinstance(b.r, StreamReader) else None
-    return Built(ep, b.problems, b.rate, cov, b.wrench_frame)
+    return Built(ep, b.problems, b.rate, cov, b.wrench_frame, b.reference)

@@ -137,7 +137,8 @@ class Mapping:
     position: Ref | None = None
     orientation: Orientation = field(default_factory=Orientation)
     quaternion_order: str = "wxyz"
-    reference_quaternion: list[float] | None = None  # R_ref as (w, x, y, z); None = identity
+    reference_quaternion: list[float] | None = None  # R_ref as (w, x, y, z); None: the data's first pose
+    reference_origin: str | None = None  # where a reference taken from the data came from (None: mapping)
     velocity: Ref | None = None
     linear_velocity: Ref | None = None
     angular_velocity: Ref | None = None
@@ -167,6 +168,12 @@ class Mapping:
             return self
         m = copy.copy(self)
         m.max_trim = float(max_trim)
+        return m
+
+    def with_reference(self, q: list[float], origin: str) -> Mapping:
+        """This mapping with the reference orientation R_ref taken from the data (`origin` says where)."""
+        m = copy.copy(self)
+        m.reference_quaternion, m.reference_origin = [float(v) for v in q], origin
         return m
 
     def with_row_fps(self, fps: int, origin: str) -> Mapping:
@@ -287,8 +294,18 @@ def parse_mapping(raw: Any, path: str = "<mapping>") -> Mapping:
         bad("quaternion_order", f"{m.quaternion_order!r}, expected 'wxyz' or 'xyzw'")
     if "reference_quaternion" in raw:
         rq = raw["reference_quaternion"]
-        if not (isinstance(rq, list) and len(rq) == 4 and all(isinstance(v, int | float) for v in rq)):
-            bad("reference_quaternion", f"{rq!r}, expected 4 numbers (w, x, y, z)")
+        if rq == "identity":
+            m.reference_quaternion = [1.0, 0.0, 0.0, 0.0]
+        elif rq == "first":
+            pass  # the default: the first pose of the dataset
+        elif not (isinstance(rq, list) and len(rq) == 4 and all(isinstance(v, int | float) for v in rq)):
+            bad(
+                "reference_quaternion",
+                f"{rq!r}, expected 4 numbers (w, x, y, z), 'first' (the dataset's first pose, the default) "
+                "or 'identity'",
+            )
+        elif sum(float(v) ** 2 for v in rq) < 1e-12:
+            bad("reference_quaternion", f"{rq!r} is a zero quaternion, expected a rotation (w, x, y, z)")
         else:
             m.reference_quaternion = [float(v) for v in rq]
     if "orientation" in raw:
