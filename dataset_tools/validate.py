@@ -79,10 +79,7 @@ class Report:
         lines = [head, "-" * len(head)]
         for s in self.episodes[:max_rows]:
             succ = "?" if s.success is None else ("yes" if s.success else "no")
-            status = ", ".join(
-                [f"{n} {what}(s)" for n, what in ((s.problems, "problem"), (s.findings, "finding")) if n]
-            )
-            status = status or "ok"
+            status = _counts(s.problems, s.findings) or "ok"
             lines.append(
                 f"{s.episode_index:>7} {s.frames:>6} {s.n_exploration:>7} {s.n_skill:>5} {succ:>7} "
                 f"{'yes' if s.hidden else 'no':>6} {status}"
@@ -92,17 +89,14 @@ class Report:
         n = sum(s.frames for s in self.episodes)
         lines.append(
             f"{len(self.episodes)} episode(s), {n} frame(s): "
-            + (
-                "OK"
-                if self.clean
-                else ", ".join(
-                    f"{len(x)} {what}(s)"
-                    for x, what in ((self.problems, "problem"), (self.findings, "finding"))
-                    if x
-                )
-            )
+            + (_counts(len(self.problems), len(self.findings)) or "OK")
         )
         return "\n".join(lines)
+
+
+def _counts(problems: int, findings: int) -> str:
+    """'2 problem(s), 1 finding(s)', leaving out a zero count ('' for none)."""
+    return ", ".join(f"{n} {what}(s)" for n, what in ((problems, "problem"), (findings, "finding")) if n)
 
 
 def _feature_problems(info: dict[str, Any], meta: str) -> list[Problem]:
