@@ -41,9 +41,10 @@ import numpy as np
 
 from dataset_tools import schema
 from dataset_tools.convert.mapping import Mapping, StreamSpec
+from dataset_tools.convert.resample import orientation_at
 from dataset_tools.convert.sources import EpisodeSource, SourceError
 from dataset_tools.errors import Problem, where
-from dataset_tools.rotations import quat_conj
+from dataset_tools.rotations import quat_conj, quat_mul
 
 logger = logging.getLogger(__name__)
 
@@ -122,6 +123,7 @@ class BagSource(EpisodeSource):
     def __init__(self, bag: _Bag, name: str, window: tuple[int, int] | None) -> None:
         self.bag, self.file, self.name, self.window = bag, str(bag.path), name, window
         self._topics: dict[str, _Topic] = {}
+        self._pairs: dict[str, set[tuple[str, str]]] = {}
 
     def columns(self) -> list[str]:
         return sorted(self.bag.types)
@@ -259,22 +261,47 @@ class BagSource(EpisodeSource):
         return None if b is None or b.child is None else b.child.strip("/")
 
     def rotation(self, parent: str, child: str, m: Mapping) -> tuple[np.ndarray, np.ndarray, str] | None:
-        """The orientation of `child` in `parent` from a transform published directly between them (either
-        way round) on a tf2_msgs/TFMessage topic (/tf, /tf_static, ...)."""
-        for topic, msgtype in sorted(self.bag.types.items()):
-            if not msgtype.endswith("TFMessage"):
-                continue
-            for a, c, inverse in ((parent, child, False), (child, parent, True)):
-                ref = BagRef(topic, a, c, "transform.rotation")
-                try:
-                    tp = self.topic(ref, "wrench", StreamSpec(name=ref.stream))
-                except SourceError:
-                    continue
-                q = self._values(tp, ref, "wrench")[:, [3, 0, 1, 2]]  # (N, 4) xyzw -> wxyz
-                when = tp.stamps if tp.stamps is not None else tp.receive
-                how = f"{topic} {a} -> {c}" + (", inverted" if inverse else "")
-                return self.seconds(when), quat_conj(q) if inverse else q, how
-        return None
+        """The orientation of `child` in `parent` through the tf tree: the shortest chain of transforms
+        on the bag's tf2_msgs/TFMessage topics (/tf, /tf_static, ...; each either way round), composed
+        at the times of its most often published link (the others slerped onto them, a static one held)."""
+        edges: dict[str, list[tuple[str, str, str, bool]]] = {}  # frame -> (topic, from, to, inverted)
+        for topic in sorted(t for t, typ in self.bag.types.items() if typ.endswith("TFMessage")):
+            for a, c in sorted(self._tf_pairs(topic)):
+                edges.setdefault(a, []).append((topic, a, c, False))
+                edges.setdefault(c, []).append((topic, c, a, True))
+        chain = _path(edges, parent, child)
+        if chain is None:
+            return None
+        links: list[tuple[np.ndarray, np.ndarray]] = []
+        for topic, a, c, inverse in chain:
+            ref = (
+                BagRef(topic, c, a, "transform.rotation")
+                if inverse
+                else BagRef(topic, a, c, "transform.rotation")
+            )
+            tp = self.topic(ref, "wrench", StreamSpec(name=ref.stream))
+            q = self._values(tp, ref, "wrench")[:, [3, 0, 1, 2]]  # (N, 4) xyzw -> wxyz
+            when = tp.stamps if tp.stamps is not None else tp.receive
+            links.append((self.seconds(when), quat_conj(q) if inverse else q))
+        times = max((t for t, _ in links), key=len)  # (K,)
+        total = np.tile([1.0, 0.0, 0.0, 0.0], (times.shape[0], 1))  # (K, 4)
+        for t, q in links:
+            total = quat_mul(total, orientation_at(t, q, times))  # (K, 4) parent -> ... -> this link's child
+        how = " * ".join(
+            f"{topic} {a} -> {c}" + (f" (the inverse of {c} -> {a})" if inv else "")
+            for topic, a, c, inv in chain
+        )
+        return times, total, how
+
+    def _tf_pairs(self, topic: str) -> set[tuple[str, str]]:
+        """The (parent, child) frame pairs published on a TFMessage topic in this episode's window."""
+        if topic not in self._pairs:
+            self._pairs[topic] = {
+                (tr.header.frame_id.strip("/"), tr.child_frame_id.strip("/"))
+                for _, msg in self.bag.read(topic, self._read_window())
+                for tr in msg.transforms
+            }
+        return self._pairs[topic]
 
     def event_time(self, topic: str, value: Any) -> float:
         """The first marker on `topic` in this episode (with data == `value` if given), in s."""
@@ -291,6 +318,23 @@ class BagSource(EpisodeSource):
             + ("" if value is None else f" with data {value!r}")
             + f" in this episode (data seen: {got}); expected one message marking the start of the skill",
         )
+
+
+def _path(
+    edges: dict[str, list[tuple[str, str, str, bool]]], start: str, goal: str
+) -> list[tuple[str, str, str, bool]] | None:
+    """The shortest chain of tf links from frame `start` to `goal` (breadth first), None if none."""
+    seen: dict[str, list[tuple[str, str, str, bool]]] = {start: []}
+    todo = [start]
+    while todo:
+        frame = todo.pop(0)
+        if frame == goal:
+            return seen[frame]
+        for link in edges.get(frame, []):
+            if link[2] not in seen:
+                seen[link[2]] = [*seen[frame], link]
+                todo.append(link[2])
+    return None
 
 
 def _same_frame(a: str, b: str | None) -> bool:

@@ -311,8 +311,9 @@ class _Builder:
         """Express the wrench in the base frame, on its raw samples (before any filter): the frame is the
         mapping's `wrench_frame`, else what the recording says (a bag's header.frame_id), else the base;
         the base is `base_frame`, else the pose's frame, else "world". A wrench in the tool's frame is
-        rotated by the EE orientation, one in another frame by a transform the recording has (tf); any
-        other frame is refused. Force and torque are rotated (the torque stays about the sensor's origin)."""
+        rotated by the EE orientation, one in another frame through the recording's transforms (a bag's tf
+        tree); a frame with neither is refused. Force and torque are rotated (the torque stays about the
+        sensor's origin)."""
         m, src, r = self.m, self.src, self.r
         if not self.timed and r.T == 0:
             return  # an empty table: refused below
@@ -351,7 +352,7 @@ class _Builder:
             if got is None:
                 return
             t, v = got
-            q = rot[1] if t is None or rot[0] is None else _orientation_at(rot[0], rot[1], t)  # (N, 4)
+            q = rot[1] if t is None or rot[0] is None else rs.orientation_at(rot[0], rot[1], t)  # (N, 4)
             parts = [rotate(q, v[:, i : i + 3]) for i in range(0, v.shape[1], 3)]  # (N, 3) each
             r.replace(key, np.concatenate(parts, axis=1))
         self.wrench_frame["wrench_transform"] = how
@@ -586,14 +587,6 @@ def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
     """(N, 4) wxyz and (N, 3) vectors in the rotated frame -> (N, 3) the same vectors in the outer frame."""
     pure = np.concatenate([np.zeros((v.shape[0], 1)), v], axis=1)  # (N, 4)
     return quat_mul(quat_mul(q, pure), quat_conj(q))[:, 1:]  # (N, 3)
-
-
-def _orientation_at(t: np.ndarray, q: np.ndarray, at: np.ndarray) -> np.ndarray:
-    """(N,) times and (N, 4) orientations -> (M, 4) at times `at` (slerp, held beyond the ends; one
-    sample, e.g. a static transform: everywhere)."""
-    if t.shape[0] == 1:
-        return np.repeat(q, at.shape[0], axis=0)  # (M, 4)
-    return rs.slerp(t, q, at)  # (M, 4)
 
 
 def whole_rate(rate: float) -> int | None:

@@ -239,6 +239,14 @@ def slerp(t: np.ndarray, q: np.ndarray, clock: np.ndarray) -> np.ndarray:
     return normalize(a * wa[:, None] + b * wb[:, None])  # (K, 4)
 
 
+def orientation_at(t: np.ndarray, q: np.ndarray, at: np.ndarray) -> np.ndarray:
+    """(N,) times and (N, 4) wxyz orientations -> (M, 4) at times `at`: slerp, held beyond the ends; a
+    single sample (e.g. a static transform) everywhere."""
+    if t.shape[0] == 1:
+        return np.repeat(normalize(q), at.shape[0], axis=0)  # (M, 4)
+    return slerp(t, q, at)  # (M, 4)
+
+
 def lowpass(t: np.ndarray, v: np.ndarray, cutoff_hz: float) -> np.ndarray:
     """Anti-aliasing before decimation: (N, D) -> (N, D) filtered samples, at the same times.
 

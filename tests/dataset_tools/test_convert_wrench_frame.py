@@ -13,7 +13,7 @@ from dataset_tools.convert import convert
 from dataset_tools.convert.bags import TopicData, write_bag
 from dataset_tools.errors import DatasetInputError
 from dataset_tools.reader import read_episodes
-from dataset_tools.rotations import quat_conj, quat_mul
+from dataset_tools.rotations import quat_conj, quat_mul, rotvec_to_quat
 
 from . import multirate as mr
 from .test_convert import write_mapping
@@ -95,3 +95,23 @@ def test_a_wrench_in_the_tool_frame_is_rotated_by_the_ee_orientation(tmp_path):
             write_mapping(tmp_path, mr.npz_mapping(wrench_frame="link_ft")),
             tmp_path / "o2",
         )
+
+
+def test_the_transform_is_composed_through_the_tf_tree(tmp_path):
+    """world -> base_link static on /tf_static (one message), link_ft -> base_link on /tf (the other way
+    round): the chain world -> base_link -> link_ft, the second link inverted."""
+    rec = mr.recording(seed=3, duration=3.0)
+    yaw = rotvec_to_quat(np.array([[0.0, 0.0, np.pi / 2]]))  # (1, 4) base_link in world
+    q_b_ft = quat_mul(quat_conj(yaw), rec.quat)  # (N, 4) the sensor (aligned with the tool) in base_link
+    topics = mr.bag_topics(rec)
+    topics["/ft"] = TopicData("wrench", rec.wrench_t, _in_sensor_frame(rec), frames=("link_ft", "-"))
+    static = np.concatenate([[[0.0, 0.0, 0.5]], yaw], 1)  # (1, 7)
+    topics["/tf_static"] = TopicData("tf", rec.pose_t[:1], static, frames=("world", "base_link"))
+    inverse = np.concatenate([np.zeros((len(rec.pose_t), 3)), quat_conj(q_b_ft)], 1)  # (N, 7)
+    topics["/tf"] = TopicData("tf", rec.pose_t, inverse, frames=("link_ft", "base_link"))
+    write_bag(tmp_path / "bag", topics)
+    convert([tmp_path / "bag"], write_mapping(tmp_path, mr.bag_mapping()), tmp_path / "out")
+    check_against_truth(read_episodes(tmp_path / "out")[0], rec, 10, vel_atol=2e-6)
+    assert _sidecar(tmp_path / "out")["wrench_transform"] == (
+        "/tf_static world -> base_link * /tf base_link -> link_ft (the inverse of link_ft -> base_link)"
+    )
