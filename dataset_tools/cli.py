@@ -71,6 +71,7 @@ def _show_notes() -> None:
     if not any(isinstance(h, _Notes) for h in log.handlers):
         log.addHandler(_Notes())
     log.setLevel(logging.INFO)
+    log.propagate = False  # once, as above: not again through a root handler an import may have set up
 
 
 def _randomization(text: str) -> str:

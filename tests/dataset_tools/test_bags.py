@@ -22,8 +22,13 @@ from .test_convert_streams import check_against_truth
 @contextmanager
 def receive_time_warning(caplog, topic: str):
     """The one-line warning that `topic` is timed by the bag's receive times (logged, once per topic)."""
-    with caplog.at_level(logging.WARNING, logger="dataset_tools"):
-        yield
+    log = logging.getLogger("dataset_tools")
+    log.addHandler(caplog.handler)  # directly: the command line stops its propagation to the root
+    try:
+        with caplog.at_level(logging.WARNING, logger="dataset_tools"):
+            yield
+    finally:
+        log.removeHandler(caplog.handler)
     msgs = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
     assert any(m.startswith(f"topic '{topic}' is timed by the bag's receive times") for m in msgs), msgs
 

@@ -3,7 +3,9 @@ the tf pairs a bag has, the receive-time note on one line."""
 
 from __future__ import annotations
 
+import logging
 import re
+import sys
 
 import numpy as np
 import pandas as pd
@@ -74,8 +76,13 @@ def test_no_transform_lists_the_pairs_the_topic_has(tmp_path):
 def test_the_receive_time_warning_is_one_clean_line(tmp_path, capsys):
     write_bag(tmp_path / "bag", mr.bag_topics(mr.recording(duration=2.0)))
     mp = write_mapping(tmp_path, mr.bag_mapping())
-    assert main(["convert", "--mapping", str(mp), "--input", str(tmp_path / "bag"), "--root",
-                 str(tmp_path / "out")]) == 0  # fmt: skip
+    root_handler = logging.StreamHandler(sys.stderr)  # as an import (lerobot) may set up: not printed twice
+    logging.getLogger().addHandler(root_handler)
+    try:
+        assert main(["convert", "--mapping", str(mp), "--input", str(tmp_path / "bag"), "--root",
+                     str(tmp_path / "out")]) == 0  # fmt: skip
+    finally:
+        logging.getLogger().removeHandler(root_handler)
     err = capsys.readouterr().err
     line = (
         "warning: topic '/phase' is timed by the bag's receive times (its messages have no header), not "
