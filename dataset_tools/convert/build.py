@@ -326,7 +326,8 @@ class _Builder:
             return
         frame = m.wrench_frame or said or base
         origin = "wrench_frame in the mapping" if m.wrench_frame else "header.frame_id" if said else "assumed"
-        self.wrench_frame = {"wrench_frame": frame, "wrench_stored_in": base, "wrench_transform": "none"}
+        known = frame if m.wrench_frame or said else f"{base} (assumed: the recording does not say)"
+        self.wrench_frame = {"wrench_frame": known, "wrench_stored_in": base, "wrench_transform": "none"}
         if frame == base:
             return
         ee = src.child_frame_of(m.position)

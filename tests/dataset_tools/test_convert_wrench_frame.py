@@ -115,3 +115,12 @@ def test_the_transform_is_composed_through_the_tf_tree(tmp_path):
     assert _sidecar(tmp_path / "out")["wrench_transform"] == (
         "/tf_static world -> base_link * /tf base_link -> link_ft (the inverse of link_ft -> base_link)"
     )
+
+
+def test_a_frame_the_recording_does_not_state_is_recorded_as_assumed(tmp_path):
+    rec = mr.recording(seed=1, duration=2.0)
+    np.savez(tmp_path / "ep0.npz", **mr.npz_arrays(rec))
+    convert([tmp_path / "ep0.npz"], write_mapping(tmp_path, mr.npz_mapping()), tmp_path / "out")
+    row = _sidecar(tmp_path / "out")
+    assert row["wrench_frame"] == "world (assumed: the recording does not say)"
+    assert (row["wrench_stored_in"], row["wrench_transform"]) == ("world", "none")
