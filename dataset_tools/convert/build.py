@@ -28,6 +28,7 @@ from dataset_tools.rotations import quat_conj, quat_mul, relative_rotvec, rotvec
 from dataset_tools.validate import NEAR_PI
 
 RATE_MISMATCH: Final = 0.05  # a table's rows may be this share off `fps` (jitter) and still be its frames
+MAX_ROW_GAP: Final = 2.5  # a table's rows (its frames) may be this many median intervals apart: 1 row lost
 
 # prepare(values) -> (values, None) or (None, (message, row)): a field's own check/transform of raw samples
 Prepare = Callable[[np.ndarray], tuple[np.ndarray | None, tuple[str, int | None] | None]]
@@ -495,8 +496,22 @@ class _Builder:
             return
         if t.shape[0] < 2:
             return
-        self.rate = float(1.0 / np.median(np.diff(t)))
+        dt = np.diff(t)  # (T - 1,)
+        self.rate = float(1.0 / np.median(dt))
         m = self.m
+        gaps = np.flatnonzero(dt > MAX_ROW_GAP * np.median(dt))
+        if gaps.size:
+            i = int(gaps[0]) + 1
+            lost = round(dt[i - 1] * self.rate) - 1
+            self.err(
+                "timestamp",
+                f"gap of {dt[i - 1]:.6f} s between rows {i - 1} and {i} (about {lost} row(s) missing; "
+                f"{gaps.size} such gap(s)), expected rows about {1 / self.rate:.6f} s apart: "
+                "without --fps every row is one frame, so the stored timestamps would leave the gap out; "
+                "resample with `--fps N` (it bridges gaps up to a stream's max_gap), or cut the episode at "
+                "the gap",
+                i,
+            )
         if m.fps_given and abs(self.rate - m.fps) > RATE_MISMATCH * m.fps:
             if m.fps_origin is None:
                 origin = f"fps: {m.fps} in the mapping"

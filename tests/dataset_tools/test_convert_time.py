@@ -111,3 +111,18 @@ def test_a_rate_that_is_no_whole_number_is_refused(tmp_path):
     )
     with pytest.raises(DatasetInputError, match=re.escape(msg)):
         convert([tmp_path / "slow.csv"], mp, tmp_path / "out")
+
+
+def test_a_gap_in_the_rows_is_refused_with_the_fix(tmp_path):
+    df = rtde_log()
+    df = df.drop(index=range(300, 400)).reset_index(drop=True)  # 1 s of rows lost (a paused logger)
+    df.to_csv(tmp_path / "ur.csv", index=False)
+    mp = write_mapping(tmp_path, rtde_mapping())
+    msg = (
+        "row 300, field 'timestamp': gap of 1.010000 s between rows 299 and 300 (about 100 row(s) missing; 1 "
+        "such gap(s)), expected rows about 0.010000 s apart: without --fps every row is one frame, so the "
+        "stored timestamps would leave the gap out; resample with `--fps N` (it bridges gaps up to a "
+        "stream's max_gap), or cut the episode at the gap"
+    )
+    with pytest.raises(DatasetInputError, match=re.escape(msg)):  # was: stored as if no row were missing
+        convert([tmp_path / "ur.csv"], mp, tmp_path / "out")
