@@ -199,7 +199,10 @@ def build_parser() -> argparse.ArgumentParser:
     _add_target(p)
     _add_context_flags(p)
 
-    p = sub.add_parser("validate", help="check a dataset; non-zero exit listing every problem")
+    p = sub.add_parser(
+        "validate",
+        help="check a dataset and its physical sanity; non-zero exit listing every problem and finding",
+    )
     p.add_argument("root", type=Path)
     p.add_argument("--no-load", action="store_true", help="skip the final LeRobotDataset load")
     p.add_argument(
