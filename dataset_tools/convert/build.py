@@ -20,11 +20,19 @@ import numpy as np
 
 from dataset_tools import schema
 from dataset_tools.convert import resample as rs
-from dataset_tools.convert.mapping import DERIVE, TIME_UNITS, TOOL_FRAME, Mapping, Orientation
+from dataset_tools.convert.mapping import (
+    DERIVE,
+    SENSOR_FRAME,
+    TIME_UNITS,
+    TOOL_FRAME,
+    Mapping,
+    Orientation,
+    SensorMount,
+)
 from dataset_tools.convert.sources import EpisodeSource, SourceError
 from dataset_tools.episode import Episode, phase_problems
 from dataset_tools.errors import Problem, where
-from dataset_tools.rotations import quat_conj, quat_mul, relative_rotvec, rotvec_to_quat
+from dataset_tools.rotations import normalize, quat_conj, quat_mul, relative_rotvec, rotvec_to_quat
 from dataset_tools.validate import NEAR_PI
 
 RATE_MISMATCH: Final = 0.05  # a table's rows may be this share off `fps` (jitter) and still be its frames
@@ -313,8 +321,8 @@ class _Builder:
         mapping's `wrench_frame`, else what the recording says (a bag's header.frame_id), else the base;
         the base is `base_frame`, else the pose's frame, else "world". A wrench in the tool's frame is
         rotated by the EE orientation, one in another frame through the recording's transforms (a bag's tf
-        tree); a frame with neither is refused. Force and torque are rotated (the torque stays about the
-        sensor's origin)."""
+        tree); a frame with neither is refused. Force and torque are rotated; the torque stays about the
+        sensor's origin unless `sensor_in_tool` places the sensor on the tool (see `sensor_to_tool`)."""
         m, src, r = self.m, self.src, self.r
         if not self.timed and r.T == 0:
             return  # an empty table: refused below
@@ -325,17 +333,30 @@ class _Builder:
         except SourceError as e:
             self.problems.append(e.problem)
             return
-        frame = m.wrench_frame or said or base
+        mount = m.sensor_in_tool
+        frame = m.wrench_frame or said or (SENSOR_FRAME if mount else base)
         origin = "wrench_frame in the mapping" if m.wrench_frame else "header.frame_id" if said else "assumed"
-        known = frame if m.wrench_frame or said else f"{base} (assumed: the recording does not say)"
+        known = frame if m.wrench_frame or said or mount else f"{base} (assumed: the recording does not say)"
         self.wrench_frame = {"wrench_frame": known, "wrench_stored_in": base, "wrench_transform": "none"}
+        if mount is not None and frame == base:
+            self.err(
+                keys[0],
+                f"wrench in the base frame '{base}' ({origin}), but sensor_in_tool places the sensor on "
+                "the tool: remove sensor_in_tool if the wrench is in the base frame already, or correct the "
+                "frame",
+            )
+            return
         if frame == base:
             return
         ee = src.child_frame_of(m.position)
-        if frame in (TOOL_FRAME, ee):
+        if mount is not None or frame in (TOOL_FRAME, ee):
             o = r.samples("orientation")
             rot: tuple[np.ndarray | None, np.ndarray] | None = o
             how = "the EE orientation"
+            if mount is not None:
+                if not self.sensor_to_tool(keys, mount):
+                    return
+                how += f" * sensor_in_tool (torque about the EE origin: lever arm {mount.translation} m)"
         else:
             found = src.rotation(base, frame, m)
             rot = None if found is None else (found[0], found[1])
@@ -358,6 +379,41 @@ class _Builder:
             parts = [rotate(q, v[:, i : i + 3]) for i in range(0, v.shape[1], 3)]  # (N, 3) each
             r.replace(key, np.concatenate(parts, axis=1))
         self.wrench_frame["wrench_transform"] = how
+
+    def sensor_to_tool(self, keys: list[str], mount: SensorMount) -> bool:
+        """The raw wrench from the sensor frame S into the tool frame E, about E's origin: with R_ES and p
+        (S's origin in E) from `sensor_in_tool`, f_E = R_ES f_S and tau_E = R_ES tau_S + p x f_E, the moment
+        of f about E's origin (the rigid-body transport of a wrench; tau_B = R_BE R_ES (tau_S + p_S x f_S)
+        with p_S = R_ES^T p once the EE orientation has rotated it). Raw units: p x f is taken in N m and
+        brought back into the torque's units, so that `scale` applies afterwards as usual."""
+        r, sc = self.r, self.m.scale.get
+        got = [r.samples(k) for k in keys]
+        if any(g is None for g in got):
+            return False
+        times = [g[0] for g in got if g is not None]
+        if len(times) == 2 and not (
+            (times[0] is None and times[1] is None)
+            or (times[0] is not None and times[1] is not None and np.array_equal(times[0], times[1]))
+        ):
+            self.err(
+                keys[1],
+                "sensor_in_tool needs the force and the torque at the same samples (the lever arm p x f), "
+                "but they come from different streams: map them from one stream (e.g. one WrenchStamped "
+                "topic)",
+            )
+            return False
+        v = np.concatenate([g[1] for g in got if g is not None], axis=1)  # (N, 6) raw, sensor frame
+        q = np.repeat(normalize(np.asarray(mount.quaternion))[None], len(v), axis=0)  # (N, 4) R_ES
+        f = rotate(q, v[:, :3])  # (N, 3) f_E
+        tau = rotate(q, v[:, 3:]) + np.cross(np.asarray(mount.translation), f) * (
+            sc("force", 1.0) / sc("torque", 1.0)
+        )  # (N, 3) tau_E about the EE origin, raw torque units
+        if len(keys) == 1:
+            r.replace(keys[0], np.concatenate([f, tau], axis=1))
+        else:
+            r.replace(keys[0], f)
+            r.replace(keys[1], tau)
+        return True
 
     def _phase_values(self, v: np.ndarray) -> tuple[np.ndarray | None, tuple[str, int | None] | None]:
         b = self.m.boundary

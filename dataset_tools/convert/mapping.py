@@ -77,6 +77,7 @@ KNOWN_KEYS = {
     "delimiter",
     "wrench_frame",
     "base_frame",
+    "sensor_in_tool",
 }
 # What a stream's `fields:` may name ("target" is the commanded pose, "phase" the boundary's phase column).
 FIELDS = (
@@ -99,6 +100,7 @@ BOUNDARY_KINDS = ("phase_column", "index", "time", "offset", "topic")
 DEFAULT_MAX_TRIM = 0.1  # share of an episode the common clock may drop before the episode is refused
 DERIVE = "derive"  # velocity: derive -> finite differences of the pose stream
 TOOL_FRAME = "tool"  # wrench_frame: the sensor's axes are the tool's (rotated by the EE orientation)
+SENSOR_FRAME = "sensor"  # the wrench's frame with sensor_in_tool when neither mapping nor recording names one
 
 
 @dataclass
@@ -116,6 +118,16 @@ class StreamSpec:
     max_gap: float | None = None
     lowpass_hz: float | None = None
     stamp: str = "header"
+
+
+@dataclass
+class SensorMount:
+    """`sensor_in_tool`: the F/T sensor's frame S as seen from the tool (EE) frame E, fixed: the rotation
+    R_ES (w, x, y, z: the sensor's axes in the tool's) and the sensor origin's position p in the tool frame
+    (m), as a tf `tool -> sensor` transform or a URDF joint from the tool to the sensor gives them."""
+
+    quaternion: list[float]
+    translation: list[float]
 
 
 @dataclass
@@ -158,6 +170,7 @@ class Mapping:
     max_trim: float = DEFAULT_MAX_TRIM  # streams: the share of an episode's span the clock may drop
     wrench_frame: str | None = None  # the wrench's frame (None: the bag's header.frame_id, else the base)
     base_frame: str | None = None  # the world/base frame (None: the pose's frame, else "world")
+    sensor_in_tool: SensorMount | None = None  # the sensor's fixed pose on the tool (torque -> EE origin)
     delimiter: str | None = None  # CSV: the column separator (None: ","; " ": runs of whitespace)
     fps_origin: str | None = None  # where a given `fps` came from, for messages (None: the mapping's `fps:`)
     resample: bool = False  # True: streams with their own times, resampled onto the fps clock
@@ -216,6 +229,29 @@ def _orientation(raw: Any, path: str, name: str, problems: list[Problem]) -> Ori
         )
         return Orientation()
     return Orientation(quaternion=raw.get("quaternion"), rotvec=raw.get("rotvec"))
+
+
+def _sensor_mount(raw: Any, bad: Callable[[str, str], None]) -> SensorMount | None:
+    expected = (
+        "expected {quaternion: [w, x, y, z], translation: [x, y, z]} (the sensor's frame in the tool frame; "
+        "either key may be left out: identity, zero)"
+    )
+    if not isinstance(raw, dict) or not raw or set(raw) - {"quaternion", "translation"}:
+        bad("sensor_in_tool", f"{raw!r}, {expected}")
+        return None
+    q, p = raw.get("quaternion", [1.0, 0.0, 0.0, 0.0]), raw.get("translation", [0.0, 0.0, 0.0])
+    for name, v, n in (("quaternion", q, 4), ("translation", p, 3)):
+        if not (isinstance(v, list) and len(v) == n and all(_number(x) for x in v)):
+            bad(f"sensor_in_tool.{name}", f"{v!r}, expected {n} numbers; {expected}")
+            return None
+    if sum(float(v) ** 2 for v in q) < 1e-12:
+        bad("sensor_in_tool.quaternion", f"{q!r} is a zero quaternion, expected a rotation (w, x, y, z)")
+        return None
+    return SensorMount([float(v) for v in q], [float(v) for v in p])
+
+
+def _number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
 
 
 def parse_mapping(raw: Any, path: str = "<mapping>") -> Mapping:
@@ -279,6 +315,8 @@ def parse_mapping(raw: Any, path: str = "<mapping>") -> Mapping:
                 )
             else:
                 setattr(m, k, fr.strip("/"))
+    if "sensor_in_tool" in raw:
+        m.sensor_in_tool = _sensor_mount(raw["sensor_in_tool"], bad)
     if "delimiter" in raw:
         d = raw["delimiter"]
         if not isinstance(d, str) or d == "" or d == "\n":
