@@ -9,7 +9,9 @@ agreeing with the data, and that `LeRobotDataset` itself loads the folder.
 Physical sanity (`Report.findings`, from any source; each with its episode, frame and likely cause): the
 rotation vector's continuity (a step above `MAX_ROTATION_STEP`, a norm within `NEAR_PI` of pi), the stored
 linear velocity against the position's change at `fps` (a wrong time base), and the actions against the
-pose (absolute poses stored as displacements, a unit scale). Only gross inconsistencies are flagged: a check
+pose (absolute poses stored as displacements, a unit scale), the wrench's magnitude (other units) and a force
+that never changes (a held value or an untared offset), and the wrench frame the sidecar records (a finding
+when it is not the base). Only gross inconsistencies are flagged: a check
 judges only where the signals explain each other at some scale (correlation above `MIN_CORRELATION`), so
 unrelated (e.g. random) data is not judged.
 
@@ -43,6 +45,11 @@ SCALE_TOLERANCE: Final = 1.5  # velocity vs the position's change: a fitted scal
 MIN_SPEED: Final = 1e-3  # m/s (rms): slower episodes are not judged on velocity
 MIN_TRAVEL: Final = 5e-3  # m (rms of p - p_0): smaller motions are not judged on actions
 ACTION_SCALE_TOLERANCE: Final = 10.0  # cumsum(actions) vs the pose change: a scale outside [0.1, 10]
+MAX_FORCE: Final = 500.0  # N: a force norm this high in 5% of an episode's frames is no contact task's
+MAX_TORQUE: Final = 50.0  # N m: the same for the torque
+MIN_OFFSET: Final = 1.0  # N: a force this far from zero that (almost) never changes is an offset
+OFFSET_VARIATION: Final = 0.01  # ... when its spread (std of |f|) is below this share of |f|
+BASE_FRAMES: Final = ("world", "base", "base_link", "map", "odom")  # a sidecar's frame names for the base
 
 
 @dataclass
@@ -388,13 +395,82 @@ def _motion_findings(
     return out
 
 
+def _wrench_findings(w: np.ndarray, file: str, episode: int) -> list[Problem]:
+    """w (T, 6): the stored wrench (N, N m). A magnitude no contact task has in 5% of the frames (other
+    units), and a force that stays at one non-zero value (a held value, or an offset nobody removed)."""
+    out: list[Problem] = []
+    for part, v, limit, unit, small, key, at in (
+        ("force", w[:, :3], MAX_FORCE, "N", "mN", "force", "observation.state[0:3]"),
+        ("torque", w[:, 3:], MAX_TORQUE, "N m", "N mm", "torque", "observation.state[3:6]"),
+    ):
+        norm = np.linalg.norm(v, axis=1)  # (T,)
+        q95 = float(np.quantile(norm, 0.95)) if norm.size else 0.0
+        if q95 > limit:
+            k = int(np.flatnonzero(norm > limit)[0])
+            out.append(
+                Problem(
+                    message=f"{part} norm {norm[k]:.4g} {unit} ({int((norm > limit).sum())} of {norm.size} "
+                    f"frame(s) above {limit:g} {unit}, 95th percentile {q95:.4g}), expected a contact {part} "
+                    f"below {limit:g} {unit}; likely cause: the {part} in other units ({small}? set "
+                    f"scale.{key}: 0.001 in convert's mapping) or raw sensor counts (apply the sensor's "
+                    "calibration)",
+                    **where(file, episode, k, at),
+                )
+            )
+    f = np.linalg.norm(w[:, :3], axis=1)  # (T,)
+    level, spread = (float(np.median(f)), float(np.std(f))) if f.size else (0.0, 0.0)
+    if f.size >= 10 and level > MIN_OFFSET and spread <= OFFSET_VARIATION * level:
+        cause = (
+            "a held or filled value, not a measurement (the wrench stream stopped or is missing: check the "
+            "mapping's wrench columns / topic)"
+            if spread == 0.0
+            else "an offset the sensor was not tared for (bias it before recording, or subtract the "
+            "unloaded reading), or a steady load such as the tool's weight without gravity compensation"
+        )
+        out.append(
+            Problem(
+                message=f"force |f| = {level:.4g} N in every frame (std {spread:.3g} N over {f.size} "
+                f"frames), expected a measured force that varies with contact; likely cause: {cause}",
+                **where(file, episode, "-", "observation.state[0:3]"),
+            )
+        )
+    return out
+
+
 def physical_findings(
     states: np.ndarray, actions: np.ndarray, fps: float, file: str, episode: int
 ) -> list[Problem]:
     """Every physical-sanity finding of one episode: states (T, 18), actions (T, 6) as stored."""
-    return _rotation_findings(states[:, 9:12], file, episode) + _motion_findings(
-        states, actions, fps, file, episode
+    return (
+        _wrench_findings(states[:, :6], file, episode)
+        + _rotation_findings(states[:, 9:12], file, episode)
+        + _motion_findings(states, actions, fps, file, episode)
     )
+
+
+def wrench_frame_findings(row: dict[str, Any], file: str, episode: int) -> list[Problem]:
+    """The wrench's frame the sidecar records (convert's `wrench_frame`, `wrench_stored_in`,
+    `wrench_transform`): a finding when it says the wrench is not in the base frame."""
+    frame, stored = row.get("wrench_frame"), row.get("wrench_stored_in")
+    how = row.get("wrench_transform", "none")
+    if not isinstance(frame, str) or "(assumed" in frame:
+        return []
+    if stored is None and frame.strip("/") not in BASE_FRAMES:
+        said = f"the sidecar says the wrench is in frame '{frame}' and not that it was expressed in the base"
+    elif stored is not None and stored != frame and how == "none":
+        said = (
+            f"the sidecar says the wrench is in frame '{frame}' but stored as if in '{stored}' (no transform)"
+        )
+    else:
+        return []
+    return [
+        Problem(
+            message=f"{said}, expected the wrench in the world/base frame; likely cause: a sensor-frame "
+            "wrench stored untransformed: convert again with the frame's transform (tf, "
+            "`wrench_frame: tool`, or `sensor_in_tool`)",
+            **where(file, episode, "-", "wrench_frame"),
+        )
+    ]
 
 
 def validate(root: str | Path, load_with_lerobot: bool = True) -> Report:
@@ -479,6 +555,9 @@ def validate(root: str | Path, load_with_lerobot: bool = True) -> Report:
                     )
                 )
             if row is not None:
+                frame_finds = wrench_frame_findings(row, str(root / schema.EPISODES_SIDECAR), i)
+                rep.findings += frame_finds
+                finds = finds + frame_finds
                 for k, v in (("n_exploration", n_e), ("n_skill", n_s)):
                     if k in row and int(row[k]) != v:
                         probs.append(
