@@ -17,10 +17,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from dataset_tools.reader import load_info
 from dataset_tools.record import record
 from lerobot_seq2seq.scripts.demo import config_for, train
 from lerobot_seq2seq.scripts.eval import EvalConfig, evaluate
 from lerobot_seq2seq.scripts.stats import SuccessRate
+from lerobot_seq2seq.selection import SELECTION_FILE, select_checkpoint, selected_checkpoint
 
 TRAIN_SEEDS = (1000, 1001, 1002)  # lerobot-train --seed of the three training seeds of every learned result
 
@@ -35,6 +37,7 @@ class Variant:
     slug: str = ""
     steps: int | None = None  # None: the experiment's --steps
     scheduler: bool = True  # fit warm-up and decay to the steps (the seq2seq family; not ACT / Diffusion)
+    holdout: float = 0.0  # share of the demonstrations held out (the last ones) to select a checkpoint on
 
     @property
     def folder(self) -> str:
@@ -71,6 +74,35 @@ VARIANTS: dict[str, Variant] = {
             "oracle_all_scale",
         ),
         Variant("Seq2Seq-LSTM", "seq2seq_lstm", (), "seq2seq_lstm_scale"),
+        # issue 26's levers on the snap-on's precision, each alone against the defaults
+        Variant("Seq2Seq (latent 32)", "seq2seq", ("--policy.latent_dim=32",), "seq2seq_latent32"),
+        Variant(
+            "Seq2Seq (pose increments)",
+            "seq2seq",
+            ('--policy.encoder_features=["pose_increment"]',),
+            "seq2seq_pose_increment",
+        ),
+        Variant(
+            "Seq2Seq (pose increments + from start)",
+            "seq2seq",
+            ('--policy.encoder_features=["pose_increment","pose_from_start"]',),
+            "seq2seq_pose_increment_start",
+        ),
+        # lever 1: 10% of the demonstrations held out (the last 5 of 50), a checkpoint every steps / 6, the
+        # one with the lowest held-out plan error kept (lerobot_seq2seq.selection)
+        Variant(
+            "Seq2Seq-Oracle (pose increments + from start)",
+            "seq2seq_oracle",
+            ('--policy.encoder_features=["pose_increment","pose_from_start"]',),
+            "seq2seq_oracle_pose_increment_start",
+        ),
+        Variant(
+            "Seq2Seq (pose increments + from start; selected)",
+            "seq2seq",
+            ('--policy.encoder_features=["pose_increment","pose_from_start"]',),
+            "seq2seq_pose_increment_start_selected",
+            holdout=0.1,
+        ),
         # the 0.2.0 defaults
         Variant("Seq2Seq (0.2.0 defaults)", "seq2seq", V020, "seq2seq_start5_noise"),
         Variant(
@@ -194,7 +226,7 @@ def trained(task: str, variant: Variant, seed: int, data: Path, out: Path, steps
     run = out / "runs" / variant.folder / f"seed{seed}"
     ckpt = last_checkpoint(run)
     if (ckpt / "model.safetensors").is_file():
-        return ckpt
+        return selected(run) if variant.holdout else ckpt
     if run.exists():  # an interrupted run: lerobot-train refuses an existing output folder
         import shutil
 
@@ -203,6 +235,10 @@ def trained(task: str, variant: Variant, seed: int, data: Path, out: Path, steps
     log(f"training {variant.name} (seed {seed}, {steps} steps) on {data.name} -> {run}")
     t0 = time.perf_counter()
     extra = [f"--seed={seed}", *variant.overrides]
+    if variant.holdout:  # train on the first demonstrations, checkpoints every steps / 6 to choose from
+        total = int(load_info(data)["total_episodes"])
+        kept = total - max(1, round(variant.holdout * total))
+        extra += [f"--dataset.episodes=[{','.join(map(str, range(kept)))}]", f"--save_freq={steps // 6}"]
     train(
         config_for(task, variant.config),
         data,
@@ -214,13 +250,22 @@ def trained(task: str, variant: Variant, seed: int, data: Path, out: Path, steps
         scheduler=variant.scheduler,
     )
     (run / "wall_time_s.txt").write_text(f"{time.perf_counter() - t0:.1f}\n")
-    return ckpt
+    return selected(run) if variant.holdout else ckpt
+
+
+def selected(run: Path) -> Path:
+    """The checkpoint of `run` with the lowest plan error on its held-out demonstrations (selected once)."""
+    if not (run / SELECTION_FILE).is_file():
+        sel = select_checkpoint(run)
+        log(f"selected step {sel.selected_step} of {run} (held-out plan score {sel.best.score:.3f})")
+    return selected_checkpoint(run)
 
 
 def evaluated(
-    policy: str | Path, task: str, out_dir: Path, episodes: int = 200, **cfg: Any
+    policy: str | Path, task: str, out_dir: Path, episodes: int = 200, built: Any = None, **cfg: Any
 ) -> dict[str, Any]:
-    """seq2seq-eval of `policy` (a checkpoint or "expert") into `out_dir` (evaluated once)."""
+    """seq2seq-eval of `policy` (a checkpoint or "expert"; `built`: an already built BatchPolicy to run
+    instead, e.g. an ensemble) into `out_dir` (evaluated once)."""
     info = out_dir / "eval_info.json"
     if info.is_file():
         result: dict[str, Any] = json.loads(info.read_text())
@@ -235,7 +280,8 @@ def evaluated(
             output_dir=str(out_dir),
             progress=False,
             **cfg,
-        )
+        ),
+        policy=built,
     )
 
 

@@ -33,6 +33,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import checkpoints
 
+UNITS = np.array([1000.0, 1000.0, 180 / np.pi])  # x m -> mm, y m -> mm, yaw rad -> deg
 HELD_OUT = 1_000_000  # the evaluation seeds (seq2seq-eval's EVAL_SEED_BASE)
 OFFSETS: tuple[tuple[str, int, float], ...] = (
     ("x", 0, 3e-3), ("x", 0, -3e-3), ("x", 0, 6e-3), ("x", 0, -6e-3),
@@ -113,38 +114,37 @@ def slope_yaw(episodes: int) -> dict[str, float]:
     return out
 
 
-def plan_errors(ckpt: Path, task: str, dataset: Path, n: int) -> dict[str, Any]:
-    """Planned final via-point minus the expert's final target, training vs held-out explorations."""
-    import torch
-
+def held_out_plan_errors(loaded: Any, task: str, n: int) -> np.ndarray:
+    """|planned final via-point - the expert's final target| (n, 3): x mm, y mm, yaw deg, on the expert's
+    own explorations of the held-out seeds 1,000,000.. (lerobot_seq2seq.selection.final_target_deltas);
+    `loaded`: a scripts.replay.LoadedPolicy."""
     import sim_envs
-    from dataset_tools.reader import read_episodes
-    from lerobot_seq2seq.scripts.replay import load_policy
+    from lerobot_seq2seq.selection import final_target_deltas
     from sim_envs.experts.episode import run_expert_episode
 
-    lp = load_policy(ckpt)
     env = sim_envs.get_task(task).make_env()
-
-    def error(states: np.ndarray, actions: np.ndarray, phases: np.ndarray) -> np.ndarray:
-        n_e = int((phases == 0).sum())
-        obs = lp.pre({"observation.state": torch.as_tensor(states[:n_e])})["observation.state"][None]
-        with torch.no_grad():
-            vp, length = lp.policy.plan_from_exploration(obs, torch.as_tensor(actions[:n_e])[None],
-                                                         torch.tensor([n_e]))  # fmt: skip
-        final = vp[0, int(length[0]) - 1].numpy()  # (6,) target pose relative to the start
-        target = actions.sum(axis=0)  # the expert's final target, same frame
-        return np.abs(final - target)[[0, 1, 5]] * [1000, 1000, 180 / np.pi]  # x mm, y mm, yaw deg
-
-    train = [error(e.states, e.actions, e.phases) for e in read_episodes(dataset)[:n]]
-    held = []
-    for s in range(n):
-        r = run_expert_episode(env, HELD_OUT + s)
-        held.append(error(r.states, r.actions, r.phases))
+    held = [run_expert_episode(env, HELD_OUT + s) for s in range(n)]
     env.close()
+    return np.abs(final_target_deltas(loaded, held))[:, [0, 1, 5]] * UNITS
+
+
+def plan_errors(ckpt: Path, task: str, dataset: Path, n: int) -> dict[str, Any]:
+    """Planned final via-point minus the expert's final target, training vs held-out explorations."""
+    from dataset_tools.reader import read_episodes
+    from lerobot_seq2seq.scripts.replay import load_policy
+    from lerobot_seq2seq.selection import final_target_deltas
+
+    train_eps = read_episodes(dataset)[:n]
+    train = np.abs(final_target_deltas(load_policy(ckpt), train_eps))[:, [0, 1, 5]] * [
+        1000,
+        1000,
+        180 / np.pi,
+    ]
+    held = held_out_plan_errors(ckpt, task, n)
     summary = {
         name: {
-            "median": np.median(np.array(errs), axis=0).round(2).tolist(),
-            "p90": np.percentile(np.array(errs), 90, axis=0).round(2).tolist(),
+            "median": np.median(errs, axis=0).round(2).tolist(),
+            "p90": np.percentile(errs, 90, axis=0).round(2).tolist(),
         }
         for name, errs in (("training", train), ("held-out", held))
     }

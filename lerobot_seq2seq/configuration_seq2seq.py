@@ -37,6 +37,8 @@ LEGACY_DEFAULTS: dict[str, Any] = {
     "augment_wrench_scale": 0.0,  # default 0.15 since 0.3.0
 }
 PLAN_SAMPLING = ("mode", "sample")
+# Encoder input features computed from the exploration's EE pose (Seq2SeqConfig.encoder_features).
+ENCODER_FEATURES = ("pose_increment", "pose_from_start")
 
 
 def require(owner: str, ok: bool, field_name: str, value: object, allowed: str) -> None:
@@ -163,6 +165,17 @@ class Seq2SeqConfig(PreTrainedConfig):
             "Robustness"); 0 disables it. A side effect, measured: with it the policy also reads the
             contact from the probe's pose, so that on the door it keeps ~95% with the wrench withheld
             (without it ~4-12%; docs/results.md, "Touch ablation").
+        encoder_features: geometry features of the exploration appended to each encoder token (the policy's
+            own preprocessing; the dataset keeps its 18-D observation), each standardised per exploration
+            step with statistics fixed from the training data at creation (`Seq2Seq.feature_loc/scale`):
+            "pose_increment" is the EE pose's change since the previous step, pose_t - pose_{t-1} (6);
+            "pose_from_start" the EE pose relative to the exploration's first pose, pose_t - pose_0 (6).
+            Why: the rail's yaw is the slope of the contact track, ~0.17 mm of x per degree and slide step,
+            0.005 of the pose's dataset-wide standard deviation (33 mm); standardised per step (over
+            episodes at the same step of the replayed exploration) the same change is ~0.2 units per
+            degree. A floor on each step's scale (0.1 mm, 1 mrad) keeps steps that never vary from
+            magnifying nothing into noise. A departure from the paper (issue 26's "input geometry" lever);
+            [] (default) gives the paper's tokens (o_t, a_t).
         observation_latency_steps: L, the known latency of the robot's observations in control steps (a
             run-time setting, not used in training; take it from the sensing pipeline's data sheet or a
             measurement: a ROS pipeline feeding a 10 Hz loop is typically 1). The policy reads the
@@ -223,6 +236,7 @@ class Seq2SeqConfig(PreTrainedConfig):
     augment_wrench_bias: list[float] = field(default_factory=lambda: [0.0, 0.0])
     augment_wrench_noise: list[float] = field(default_factory=lambda: [0.3, 0.01])
     augment_wrench_scale: float = 0.15
+    encoder_features: list[str] = field(default_factory=list)
     observation_latency_steps: int = 0
     homing: bool = True
     homing_tolerance: list[float] = field(default_factory=lambda: [0.0005, 0.005])
@@ -301,6 +315,13 @@ class Seq2SeqConfig(PreTrainedConfig):
                 value,
                 "two floats >= 0: (force N, torque N m)",
             )
+        _require(
+            all(name in ENCODER_FEATURES for name in self.encoder_features)
+            and len(set(self.encoder_features)) == len(self.encoder_features),
+            "encoder_features",
+            self.encoder_features,
+            f"a list of distinct names among {ENCODER_FEATURES} (or [])",
+        )
         _require(
             isinstance(self.observation_latency_steps, int) and 0 <= self.observation_latency_steps <= 10,
             "observation_latency_steps",

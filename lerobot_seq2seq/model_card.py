@@ -250,6 +250,8 @@ class CardFacts:
     dataset: DatasetFacts | None = None
     training: TrainingFacts | None = None
     initialized_from: str | None = None  # the checkpoint it was loaded from before training on `dataset`
+    # chosen by its held-out plan error (lerobot_seq2seq.selection: Selection.card_summary)
+    selection: dict[str, Any] | None = None
 
     def to_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = _plain(dataclasses.asdict(self))
@@ -359,6 +361,7 @@ def render_card(
         n_parameters=facts.n_parameters,
         training=None if facts.training is None else dataclasses.asdict(facts.training),
         initialized_from=facts.initialized_from,
+        selection=facts.selection,
         evaluation=evaluation_section(evaluations),
     )
 
@@ -433,6 +436,23 @@ def facts_of_checkpoint(folder: str | Path) -> CardFacts:
         outputs=shapes["output"],
         dataset=DatasetFacts(repo_id=ds["repo_id"], root=ds.get("root")) if ds.get("repo_id") else None,
         training=TrainingFacts.from_train_config(train) if train else None,
+    )
+
+
+def record_selection(folder: str | Path, selection: dict[str, Any]) -> Path:
+    """Record in the card of checkpoint `folder` that it was chosen by its held-out plan error
+    (lerobot_seq2seq.selection), keeping its evaluations; a folder without our card gets ours."""
+    folder = Path(folder)
+    card = load_card(folder)
+    facts = card_facts(card)
+    if facts is None:
+        facts = facts_of_checkpoint(folder)
+    if facts.training is None:
+        facts.training = TrainingFacts.from_folder(folder)
+    facts.selection = dict(selection)
+    data = {} if card is None else card.data.to_dict()
+    return save_card(
+        render_card(facts, card_evaluations(card), data.get("license"), data.get("tags")), folder
     )
 
 

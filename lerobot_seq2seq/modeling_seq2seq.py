@@ -46,6 +46,21 @@ from .processor_seq2seq import state_standardizer
 logger = logging.getLogger(__name__)
 
 
+# Floors of the geometry features' per-step scale, physical (m, rad): Seq2SeqConfig.encoder_features.
+FEATURE_FLOOR = (1e-4, 1e-3)
+
+
+def pose_features(obs: Tensor, names: list[str]) -> Tensor:
+    """The geometry features `names` (Seq2SeqConfig.encoder_features) of explorations (B, T, O): (B, T, 6k),
+    in the observation's units (standardised pose differences), before their per-step standardisation."""
+    pose = obs[..., schema.POSE_SLICE]  # (B, T, 6)
+    made = {
+        "pose_increment": lambda: torch.diff(pose, dim=1, prepend=pose[:, :1]),  # (B, T, 6) p_t - p_{t-1}
+        "pose_from_start": lambda: pose - pose[:, :1],  # (B, T, 6) p_t - p_0
+    }
+    return torch.cat([made[name]() for name in names], dim=-1)  # (B, T, 6k)
+
+
 class Seq2Seq(nn.Module):
     """Encoder-decoder with a mixture-density head over standardised via-points."""
 
@@ -53,12 +68,15 @@ class Seq2Seq(nn.Module):
     viapoint_loc: Tensor
     viapoint_scale: Tensor
     wrench_scale: Tensor
+    feature_loc: Tensor  # (T, F), registered only with encoder_features
+    feature_scale: Tensor
 
     def __init__(self, config: Seq2SeqConfig) -> None:
         super().__init__()
         self.config = config
         A = schema.ACTION_DIM
-        self.encoder, self.decoder = make_backbones(schema.STATE_DIM + A, A, config)
+        F_ = schema.POSE_DIM * len(config.encoder_features)  # geometry channels (encoder_features)
+        self.encoder, self.decoder = make_backbones(schema.STATE_DIM + F_ + A, A, config)
         self.head = MixtureDensityHead(config.dim_model, A, config.n_components, config.min_std)
         # M, the skill length, predicted from the belief (a departure: the paper does not say how M is set).
         self.length_head = nn.Sequential(
@@ -72,6 +90,9 @@ class Seq2Seq(nn.Module):
         self.register_buffer("viapoint_scale", torch.ones(A))
         # The preprocessor's scale of the wrench channels (std + eps): physical augmentation -> model units.
         self.register_buffer("wrench_scale", torch.ones(schema.WRENCH_DIM))
+        if F_:  # per-exploration-step standardisation of the geometry features (fit_feature_stats)
+            self.register_buffer("feature_loc", torch.zeros(config.max_exploration_steps, F_))
+            self.register_buffer("feature_scale", torch.ones(config.max_exploration_steps, F_))
         self._planner = (
             GreedyTransformerPlanner(self.decoder, self.head)
             if isinstance(self.decoder, TransformerDecoder)
@@ -90,8 +111,28 @@ class Seq2Seq(nn.Module):
             w = obs[..., schema.WRENCH_SLICE]  # (B, T, 6)
             w = w - self.start_reference(w, self.config.wrench_reference_frames)  # (B, T, 6) from the start
             obs = torch.cat([w, obs[..., schema.WRENCH_DIM :]], dim=-1)  # (B, T, O)
-        tokens = torch.cat([obs, act / self.action_scale], dim=-1)  # (B, T, O + A)
+        parts = [obs]
+        if self.config.encoder_features:
+            T = obs.shape[1]
+            f = pose_features(obs, self.config.encoder_features)  # (B, T, F)
+            parts.append((f - self.feature_loc[:T]) / self.feature_scale[:T])  # (B, T, F) per step
+        tokens = torch.cat([*parts, act / self.action_scale], dim=-1)  # (B, T, O + F + A)
         return self.encoder(tokens)  # (B, T, Z)
+
+    @torch.no_grad()
+    def fit_feature_stats(self, explore_obs: Tensor, lengths: Tensor, floor: Tensor) -> None:
+        """Fix the per-step statistics of the geometry features from training explorations (E, T, O),
+        standardised, with their lengths (E,): mean and std over the episodes valid at each step, the std
+        floored at `floor` (F,) (standardised units); steps no episode reaches keep (0, 1)."""
+        f = pose_features(explore_obs, self.config.encoder_features)  # (E, T, F)
+        T = f.shape[1]
+        valid = (torch.arange(T) < lengths.view(-1, 1)).unsqueeze(-1).to(f.dtype)  # (E, T, 1)
+        count = valid.sum(dim=0)  # (T, 1)
+        mean = (f * valid).sum(dim=0) / count.clamp(min=1)  # (T, F)
+        var = (((f - mean) ** 2) * valid).sum(dim=0) / count.clamp(min=1)  # (T, F)
+        seen = count > 0  # (T, 1)
+        self.feature_loc.copy_(torch.where(seen, mean, torch.zeros_like(mean)))
+        self.feature_scale.copy_(torch.where(seen, var.sqrt().maximum(floor), torch.ones_like(var)))
 
     @staticmethod
     def start_reference(w: Tensor, k: int) -> Tensor:
@@ -217,7 +258,7 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
         "backbone", "latent_dim", "dim_model", "n_heads", "n_encoder_layers", "n_decoder_layers",
         "n_components", "max_exploration_steps", "max_skill_steps", "oracle_weight", "oracle_all_steps",
         "wrench_reference", "wrench_reference_frames", "augment_wrench_bias", "augment_wrench_noise",
-        "augment_wrench_scale", "plan_sampling", "exploration_bank_size",
+        "augment_wrench_scale", "encoder_features", "plan_sampling", "exploration_bank_size",
     )  # fmt: skip
     bank_actions: Tensor
     bank_lengths: Tensor
@@ -287,7 +328,16 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
             # (lerobot-train gives it them), so its map back and the augmentation's wrench scale must too,
             # not the checkpoint's.
             self.register_load_state_dict_pre_hook(self._keep_own_state_map)
+            if config.encoder_features and self._table is not None:
+                # The floor in standardised units: physical floor / the pose's scale (state_scale).
+                pose_scale = self.state_scale[schema.POSE_SLICE]  # (6,)
+                phys = torch.tensor([FEATURE_FLOOR[0]] * 3 + [FEATURE_FLOOR[1]] * 3)  # (6,)
+                floor = (phys / pose_scale).repeat(len(config.encoder_features))  # (F,)
+                self.model.fit_feature_stats(self._table.explore_obs, self._table.explore_len, floor)
         self._generator = torch.Generator().manual_seed(config.bank_seed)
+        # Other members' models whose plans are averaged with this one's (set_ensemble): a tuple, so that they
+        # are no submodules (never saved with this checkpoint).
+        self.ensemble: tuple[Seq2Seq, ...] = ()
         self.reset()
 
     def _keep_own_state_map(
@@ -415,11 +465,38 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
     # ---- planning -------------------------------------------------------------------------------------
 
     def plan_from_exploration(self, obs: Tensor, act: Tensor, lengths: Tensor) -> tuple[Tensor, Tensor]:
-        """Encode explorations (B, T, 18) standardised + (B, T, 6) and plan: via-points (B, M, 6), lengths."""
-        z_T = self.model.last(self.model.encode(obs, act), lengths)  # (B, Z)
+        """Encode explorations (B, T, 18) standardised + (B, T, 6) and plan: via-points (B, M, 6), lengths.
+        With an ensemble (`set_ensemble`): the mean of every member's via-points and the median length."""
         mask = torch.arange(act.shape[1], device=act.device) < lengths.unsqueeze(1)  # (B, T)
         p0 = (act * mask.unsqueeze(-1)).sum(dim=1)  # (B, A) target at the end of the exploration
-        return self.model.plan(z_T, p0, self.config.plan_sampling)
+        plans, plan_lengths = [], []
+        for model in [self.model, *self.ensemble]:
+            z_T = model.last(model.encode(obs, act), lengths)  # (B, Z)
+            vp, n = model.plan(z_T, p0, self.config.plan_sampling)  # (B, M, A), (B,)
+            plans.append(vp)
+            plan_lengths.append(n)
+        if len(plans) == 1:
+            return plans[0], plan_lengths[0]
+        return torch.stack(plans).mean(dim=0), torch.stack(plan_lengths).median(
+            dim=0
+        ).values  # (B, M, A), (B,)
+
+    def set_ensemble(self, others: list[Seq2SeqPolicy]) -> None:
+        """Plan with the average of this policy's and `others`' plans (the mean of each member's mode, step by
+        step; the median planned length), e.g. the three training seeds of one variant: an option measured
+        for issue 26 (docs/results.md), not a default. The members must read the same standardised
+        observations (trained on the same dataset) and be in eval mode; this policy's bank and execution are
+        used. `[]` removes the ensemble."""
+        for other in others:
+            if not (
+                torch.allclose(other.state_loc, self.state_loc, equal_nan=True)
+                and torch.allclose(other.state_scale, self.state_scale, equal_nan=True)
+            ):
+                raise ValueError(
+                    "set_ensemble: a member standardises observation.state differently (another training "
+                    "dataset's statistics): ensemble only policies trained on the same dataset."
+                )
+        self.ensemble = tuple(o.model for o in others)
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:

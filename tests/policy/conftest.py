@@ -68,3 +68,16 @@ def batch_of(ds: LeRobotDataset, indices: list[int]) -> dict[str, torch.Tensor]:
     return {
         k: torch.stack([it[k] for it in items]) for k in items[0] if isinstance(items[0][k], torch.Tensor)
     }
+
+
+def fit(policy, batch: dict[str, torch.Tensor], steps: int) -> None:
+    """`steps` full-batch AdamW steps on `batch` (clipped as lerobot-train does), then eval mode."""
+    opt = torch.optim.AdamW(policy.parameters(), lr=1e-3)
+    policy.train()
+    for _ in range(steps):
+        loss, _ = policy.forward(batch)
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)
+        opt.step()
+    policy.eval()

@@ -18,7 +18,7 @@ from lerobot_seq2seq import Seq2SeqConfig
 from lerobot_seq2seq.episodes import batch_fields
 from lerobot_seq2seq.mdn import MixtureDensityHead, masked_nll, mixture, mode_of_most_likely
 from lerobot_seq2seq.modeling_seq2seq import Seq2SeqPolicy
-from tests.policy.conftest import M_MAX, T_MAX, batch_of, build, small_config, training_dataset
+from tests.policy.conftest import M_MAX, T_MAX, batch_of, build, fit, small_config, training_dataset
 from tests.policy.synthetic import make_episodes, write_dataset
 
 EPISODE_LENGTH = 16  # synthetic episodes: 6 exploration + 10 skill frames
@@ -350,15 +350,7 @@ def test_overfits_a_hidden_offset_task(backbone, steps, synthetic_root, syntheti
     ds = training_dataset(cfg, synthetic_root)
     starts = np.cumsum([0] + [len(ep["actions"]) for ep in synthetic_episodes])[:-1]
     batch = pre(batch_of(ds, [int(s) for s in starts]))  # one frame per episode
-    opt = torch.optim.AdamW(policy.parameters(), lr=1e-3)
-    policy.train()
-    for _ in range(steps):
-        loss, _ = policy.forward(batch)
-        opt.zero_grad()
-        loss.backward()
-        torch.nn.utils.clip_grad_norm_(policy.parameters(), 1.0)  # as lerobot-train does
-        opt.step()
-    policy.eval()
+    fit(policy, batch, steps)
     chunk = policy.predict_action_chunk(batch)  # (B, M, 6)
     assert chunk.shape == (len(synthetic_episodes), M_MAX, 6)
     ep = policy._episodes(batch)

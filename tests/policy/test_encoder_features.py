@@ -1,0 +1,78 @@
+"""Seq2SeqConfig.encoder_features: geometry features of the exploration, standardised per exploration step."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+import torch
+
+from dataset_tools import schema
+from lerobot_seq2seq import Seq2SeqConfig
+from lerobot_seq2seq.modeling_seq2seq import FEATURE_FLOOR, Seq2SeqPolicy, pose_features
+from tests.policy.conftest import M_MAX, T_MAX, batch_of, build, small_config, training_dataset
+
+
+def test_pose_features_are_the_pose_change_since_the_last_step_and_since_the_start():
+    obs = torch.randn(2, 5, schema.STATE_DIM)
+    pose = obs[..., schema.POSE_SLICE]
+    inc, rel = pose_features(obs, ["pose_increment", "pose_from_start"]).split(6, dim=-1)
+    torch.testing.assert_close(inc[:, 0], torch.zeros(2, 6))
+    torch.testing.assert_close(inc[:, 1:], pose[:, 1:] - pose[:, :-1])
+    torch.testing.assert_close(rel, pose - pose[:, :1])
+    torch.testing.assert_close(inc.cumsum(dim=1), rel)  # the increments add up to the pose from the start
+
+
+def test_the_features_are_standardised_per_step_over_the_training_explorations(synthetic_root):
+    cfg = small_config(encoder_features=["pose_increment", "pose_from_start"])
+    policy, _, _ = build(cfg, synthetic_root)
+    model, table = policy.model, policy._table
+    assert table is not None
+    f = pose_features(table.explore_obs, cfg.encoder_features)  # (E, T, 12)
+    z = (f - model.feature_loc) / model.feature_scale  # what the encoder reads
+    n = int(table.explore_len.min())
+    assert n >= 3
+    torch.testing.assert_close(z[:, :n].mean(dim=0), torch.zeros(n, 12), atol=1e-4, rtol=0)
+    # Each step's scale is its std over episodes, or the floor (standardised units) where that is smaller.
+    floor = (torch.tensor([FEATURE_FLOOR[0]] * 3 + [FEATURE_FLOOR[1]] * 3) / policy.state_scale[6:12]).repeat(
+        2
+    )
+    std = f[:, :n].std(dim=0, unbiased=False)  # (n, 12)
+    torch.testing.assert_close(model.feature_scale[:n], std.maximum(floor), rtol=1e-4, atol=1e-7)
+    assert bool((model.feature_scale[0] == floor).all())  # step 0: every increment and offset is 0
+    # The encoder takes 18 + 12 + 6 channels, and the default none of them.
+    assert model.encoder.embed.in_features == schema.STATE_DIM + 12 + schema.ACTION_DIM
+    plain, _, _ = build(small_config(), synthetic_root)
+    assert plain.model.encoder.embed.in_features == schema.STATE_DIM + schema.ACTION_DIM
+    assert not any("feature_" in k for k in plain.state_dict())  # old checkpoints load as they are
+
+
+def test_the_encoder_reads_the_features(synthetic_root):
+    """A pose change far below the pose's dataset-wide scale moves the belief through the features."""
+    torch.manual_seed(0)
+    cfg = small_config(encoder_features=["pose_increment"])
+    policy, pre, _ = build(cfg, synthetic_root)
+    policy.eval()
+    ep = policy._episodes(pre(batch_of(training_dataset(cfg, synthetic_root), [0])))
+    z = policy.model.encode(ep.explore_obs, ep.explore_act)
+    with torch.no_grad():  # silence the feature channels: the belief changes
+        w = policy.model.encoder.embed.weight
+        w[:, schema.STATE_DIM : schema.STATE_DIM + 6] = 0
+    assert not torch.allclose(policy.model.encode(ep.explore_obs, ep.explore_act), z)
+
+
+def test_save_load_keeps_the_feature_statistics(tmp_path, synthetic_root):
+    cfg = small_config(encoder_features=["pose_increment"])
+    policy, _, _ = build(cfg, synthetic_root)
+    policy.save_pretrained(tmp_path / "ckpt")
+    loaded = Seq2SeqPolicy.from_pretrained(tmp_path / "ckpt")
+    assert loaded.config.encoder_features == ["pose_increment"]
+    torch.testing.assert_close(loaded.model.feature_loc, policy.model.feature_loc)
+    torch.testing.assert_close(loaded.model.feature_scale, policy.model.feature_scale)
+    assert loaded.model.feature_loc.shape == (T_MAX, 6) and M_MAX > 0
+
+
+@pytest.mark.parametrize("value", [["velocity"], ["pose_increment", "pose_increment"]])
+def test_unknown_or_repeated_features_are_refused(value):
+    with pytest.raises(ValueError, match=re.escape(f"Seq2SeqConfig.encoder_features={value!r} is invalid")):
+        Seq2SeqConfig(encoder_features=value)
