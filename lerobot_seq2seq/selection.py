@@ -14,7 +14,9 @@ every other episode of the dataset is held out. `--save_freq` keeps intermediate
 choice in the selected checkpoint's model card.
 
 Score: the mean over held-out episodes of max(position error / tol_position, rotation error / tol_rotation),
-the plan's final error in units of the skill's tolerance (the worse of the two); lower is better.
+the plan's final error in units of the skill's tolerance (the worse of the two); lower is better. The errors
+are planar by default (x-y distance and yaw: what a hidden planar pose decides; `planar=False` takes every
+coordinate).
 """
 
 from __future__ import annotations
@@ -66,6 +68,7 @@ class Selection:
     held_out_episodes: list[int]
     tolerance: list[float]  # (m, rad)
     candidates: list[CheckpointScore]
+    planar: bool = True  # errors in the table plane (x-y distance, yaw), else over all six coordinates
 
     @property
     def best(self) -> CheckpointScore:
@@ -86,6 +89,7 @@ class Selection:
             "position_mm_p90": round(b.position_mm_p90, 2),
             "rotation_deg_median": round(b.rotation_deg_median, 3),
             "rotation_deg_p90": round(b.rotation_deg_p90, 3),
+            "errors": "planar: x-y distance and yaw" if self.planar else "all six pose coordinates",
             "tolerance_mm_deg": [
                 round(1000 * self.tolerance[0], 2),
                 round(math.degrees(self.tolerance[1]), 3),
@@ -118,9 +122,14 @@ def final_target_deltas(loaded: Any, episodes: Sequence[Demonstration]) -> np.nd
     return out
 
 
-def final_target_errors(loaded: Any, episodes: Sequence[Demonstration]) -> np.ndarray:
-    """(N, 2) position (m) and rotation-coordinate (rad) norms of `final_target_deltas`."""
+def final_target_errors(loaded: Any, episodes: Sequence[Demonstration], planar: bool = True) -> np.ndarray:
+    """(N, 2) position (m) and rotation (rad) errors of `final_target_deltas`: with `planar` (default) the
+    error in the table plane, |(dx, dy)| and |d rz| (yaw), which is what a hidden planar pose (the door's
+    and the rail's x, y, yaw) decides; else the norms of all three position and rotation coordinates
+    (the press depth and tilts of a compliant skill then count too, though the controller absorbs them)."""
     d = final_target_deltas(loaded, episodes)  # (N, 6)
+    if planar:
+        return np.stack([np.linalg.norm(d[:, :2], axis=1), np.abs(d[:, 5])], axis=1)
     return np.stack([np.linalg.norm(d[:, :3], axis=1), np.linalg.norm(d[:, 3:], axis=1)], axis=1)
 
 
@@ -173,6 +182,7 @@ def select_checkpoint(
     dataset_root: str | Path | None = None,
     tolerance: tuple[float, float] = DEFAULT_TOLERANCE,
     device: str = "cpu",
+    planar: bool = True,
 ) -> Selection:
     """Score every checkpoint of the lerobot-train output `run` on its held-out demonstrations, link the best
     as checkpoints/selected, write selection.json and record the choice in the selected card."""
@@ -184,7 +194,7 @@ def select_checkpoint(
         loaded = load_policy(ckpt, device=device)
         if loaded.policy.name != "seq2seq":
             raise ValueError(f"{ckpt} is a {loaded.policy.name!r} policy: selection plans with seq2seq only")
-        err = final_target_errors(loaded, episodes)
+        err = final_target_errors(loaded, episodes, planar)
         candidates.append(
             CheckpointScore(
                 step=step,
@@ -204,6 +214,7 @@ def select_checkpoint(
         held_out_episodes=held,
         tolerance=list(tolerance),
         candidates=candidates,
+        planar=planar,
     )
     link = run / "checkpoints" / SELECTED
     tmp = link.with_name(f".{SELECTED}.tmp")

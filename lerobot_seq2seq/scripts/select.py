@@ -33,6 +33,11 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         default=f"{1000 * DEFAULT_TOLERANCE[0]:g},{math.degrees(DEFAULT_TOLERANCE[1]):g}",
         help="the skill's tolerance 'mm,deg' of the plan error (default: %(default)s, the snap-on's)",
     )
+    ap.add_argument(
+        "--all-coordinates",
+        action="store_true",
+        help="score the error of all 6 pose coordinates (default: the planar x-y distance and yaw)",
+    )
     ap.add_argument("--device", default="cpu", help="torch device (default: %(default)s)")
     args = ap.parse_args(argv)
     try:
@@ -50,7 +55,9 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
     try:
-        sel = select_checkpoint(args.run, args.dataset_root, args.tolerance, args.device)
+        sel = select_checkpoint(
+            args.run, args.dataset_root, args.tolerance, args.device, planar=not args.all_coordinates
+        )
     except (FileNotFoundError, ValueError) as e:
         print(f"seq2seq-select: {e}", file=sys.stderr)
         return 1

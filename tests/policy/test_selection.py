@@ -15,6 +15,7 @@ from lerobot_seq2seq.model_card import load_card
 from lerobot_seq2seq.scripts import select as select_cli
 from lerobot_seq2seq.scripts.replay import load_policy
 from lerobot_seq2seq.selection import (
+    final_target_deltas,
     final_target_errors,
     held_out_episodes,
     score,
@@ -76,8 +77,15 @@ def test_selection_picks_the_lower_held_out_plan_error_not_the_last_step(run, sy
     assert saved["selected_step"] == 200 and saved["held_out_episodes"] == list(range(16, 24))
     # The score is what the module says it is, on the same episodes.
     loaded = load_policy(selected_checkpoint(run))
-    err = final_target_errors(loaded, read_episodes(synthetic_root, list(range(16, 24))))
+    held = read_episodes(synthetic_root, list(range(16, 24)))
+    err = final_target_errors(loaded, held)
     assert scores[200] == pytest.approx(score(err))
+    # Planar errors (the default): the x-y distance and |d yaw| of the deltas; else the full norms.
+    d = final_target_deltas(loaded, held)
+    np.testing.assert_allclose(err, np.c_[np.hypot(d[:, 0], d[:, 1]), np.abs(d[:, 5])], rtol=1e-6)
+    full = final_target_errors(loaded, held, planar=False)
+    norms = np.c_[np.linalg.norm(d[:, :3], axis=1), np.linalg.norm(d[:, 3:], axis=1)]
+    np.testing.assert_allclose(full, norms)
     # The selected checkpoint's card says it was selected, and by what.
     card = load_card(selected_checkpoint(run))
     assert card is not None
