@@ -269,7 +269,7 @@ class _Builder:
     def quaternions(self, key: str, o: Orientation, group: str, method: str) -> None:
         """Declare an orientation as (N, 4) unit quaternions (w, x, y, z) in the world."""
         if o.quaternion is not None:
-            xyzw = self.m.quaternion_order == "xyzw"
+            xyzw = (o.order or self.m.quaternion_order) == "xyzw"  # the block's order, else the mapping's
 
             def prep(q: np.ndarray) -> tuple[np.ndarray | None, tuple[str, int | None] | None]:
                 q = q[:, [3, 0, 1, 2]] if xyzw else q  # (N, 4) wxyz

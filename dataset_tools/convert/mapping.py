@@ -130,10 +130,18 @@ class SensorMount:
     translation: list[float]
 
 
+QUATERNION_ORDERS = ("wxyz", "xyzw")
+
+
 @dataclass
 class Orientation:
+    """One orientation block (`orientation:` or `target: {orientation:}`): a quaternion or a rotation
+    vector; `order` is this block's quaternion order (None: the mapping's `quaternion_order`), as a log
+    may write its measured pose w-first and its commanded pose x-first."""
+
     quaternion: Ref | None = None
     rotvec: Ref | None = None
+    order: str | None = None
 
 
 @dataclass
@@ -220,15 +228,30 @@ class Mapping:
 
 
 def _orientation(raw: Any, path: str, name: str, problems: list[Problem]) -> Orientation:
-    if not isinstance(raw, dict) or set(raw) - {"quaternion", "rotvec"} or len(raw) != 1:
-        problems.append(
-            Problem(
-                message=f"got {raw!r}, expected {{quaternion: [4 refs]}} or {{rotvec: [3 refs]}}",
-                **where(path, "-", "-", name),
-            )
+    def bad(field: str, msg: str) -> None:
+        problems.append(Problem(message=msg, **where(path, "-", "-", field)))
+
+    kinds = [k for k in ("quaternion", "rotvec") if isinstance(raw, dict) and k in raw]
+    if not isinstance(raw, dict) or set(raw) - {"quaternion", "rotvec", "order"} or len(kinds) != 1:
+        bad(
+            name,
+            f"got {raw!r}, expected {{quaternion: [4 refs][, order: wxyz|xyzw]}} or {{rotvec: [3 refs]}}",
         )
         return Orientation()
-    return Orientation(quaternion=raw.get("quaternion"), rotvec=raw.get("rotvec"))
+    o = Orientation(quaternion=raw.get("quaternion"), rotvec=raw.get("rotvec"))
+    if "order" in raw:
+        order = raw["order"]
+        if o.rotvec is not None:
+            bad(f"{name}.order", f"{order!r} given with a rotvec, expected no order (it is a quaternion's)")
+        elif order not in QUATERNION_ORDERS:
+            bad(
+                f"{name}.order",
+                f"{order!r}, expected 'wxyz' or 'xyzw' (this block's quaternion order; without it the "
+                "mapping's quaternion_order)",
+            )
+        else:
+            o.order = str(order)
+    return o
 
 
 def _sensor_mount(raw: Any, bad: Callable[[str, str], None]) -> SensorMount | None:
@@ -328,7 +351,7 @@ def parse_mapping(raw: Any, path: str = "<mapping>") -> Mapping:
     if m.time_unit not in TIME_UNITS:
         bad("time_unit", f"{m.time_unit!r}, expected one of {list(TIME_UNITS)}")
     m.quaternion_order = str(raw.get("quaternion_order", "wxyz"))
-    if m.quaternion_order not in ("wxyz", "xyzw"):
+    if m.quaternion_order not in QUATERNION_ORDERS:
         bad("quaternion_order", f"{m.quaternion_order!r}, expected 'wxyz' or 'xyzw'")
     if "reference_quaternion" in raw:
         rq = raw["reference_quaternion"]

@@ -1,5 +1,5 @@
 """Smaller convert fixes of issue 27 (point 6): a CSV delimiter, a boundary error with that episode's value,
-the tf pairs a bag has, the receive-time note on one line."""
+the tf pairs a bag has, the receive-time note on one line, a quaternion order per orientation block."""
 
 from __future__ import annotations
 
@@ -15,9 +15,10 @@ from dataset_tools.cli import main
 from dataset_tools.convert import convert
 from dataset_tools.convert.bags import TopicData, write_bag
 from dataset_tools.errors import DatasetInputError
+from dataset_tools.rotations import quat_mul, rotvec_to_quat
 
 from . import multirate as mr
-from .test_convert import check_converted, tabular_mapping, truth, write_csvs, write_mapping
+from .test_convert import Q_REF, check_converted, tabular_mapping, truth, write_csvs, write_mapping
 
 
 def test_space_separated_csv_with_a_delimiter(tmp_path):
@@ -90,3 +91,52 @@ def test_the_receive_time_warning_is_one_clean_line(tmp_path, capsys):
     )
     assert line in err and err.count("/phase") == 1
     assert "Warning" not in err and "warnings.warn" not in err  # was: a UserWarning with its source line
+
+
+def _pose_wxyz_target_xyzw(tmp_path, e: dict) -> None:
+    """A log whose measured pose quaternion is w-first and whose commanded pose quaternion is x-first (as a
+    ROS command topic next to a robot's own state), the commanded pose c_t = pose_0 + cumsum(a)."""
+    c = dict(e["cols"])
+    target = e["states"][0, 6:12] + np.cumsum(e["actions"], axis=0)  # (T, 6) relative to R_ref
+    tq = quat_mul(Q_REF[None], rotvec_to_quat(target[:, 3:]))  # (T, 4) wxyz in the world
+    c.update({n: v for n, v in zip(["cx", "cy", "cz"], target[:, :3].T, strict=True)})
+    c.update({n: tq[:, i] for n, i in zip(["cqx", "cqy", "cqz", "cqw"], [1, 2, 3, 0], strict=True)})
+    (tmp_path / "logs").mkdir()
+    pd.DataFrame(c).to_csv(tmp_path / "logs" / "ep.csv", index=False)
+
+
+def test_a_quaternion_order_per_orientation_block(tmp_path):
+    e = truth(0)
+    _pose_wxyz_target_xyzw(tmp_path, e)
+    target = {
+        "position": ["cx", "cy", "cz"],
+        "orientation": {"quaternion": ["cqx", "cqy", "cqz", "cqw"], "order": "xyzw"},
+    }
+    m = tabular_mapping(target=target)  # quaternion_order: the default wxyz, for the pose
+    del m["action"]
+    convert([tmp_path / "logs"], write_mapping(tmp_path, m), tmp_path / "out")  # was: an unknown key 'order'
+    check_converted(tmp_path / "out", [e])
+    # the top-level order stays the default of a block that does not say: the pose w-first by its own order
+    m.update(quaternion_order="xyzw", orientation={"quaternion": ["qw", "qx", "qy", "qz"], "order": "wxyz"})
+    convert([tmp_path / "logs"], write_mapping(tmp_path, m), tmp_path / "o2")
+    check_converted(tmp_path / "o2", [e])
+
+
+def test_a_bad_quaternion_order_names_its_block(tmp_path):
+    e = truth(0)
+    _pose_wxyz_target_xyzw(tmp_path, e)
+    target = {"position": ["cx", "cy", "cz"], "orientation": {"rotvec": ["cx", "cy", "cz"], "order": "xyzw"}}
+    m = tabular_mapping(target=target, orientation={"quaternion": ["qw", "qx", "qy", "qz"], "order": "zyxw"})
+    del m["action"]
+    with pytest.raises(DatasetInputError) as err:
+        convert([tmp_path / "logs"], write_mapping(tmp_path, m), tmp_path / "out")
+    assert "2 problem(s)" in str(err.value)
+    assert (
+        "field 'orientation.order': 'zyxw', expected 'wxyz' or 'xyzw' (this block's quaternion order; "
+        "without it the mapping's quaternion_order)"
+    ) in str(err.value)
+    assert (
+        "field 'target.orientation.order': 'xyzw' given with a rotvec, "
+        "expected no order (it is a quaternion's)"
+    ) in str(err.value)
+    assert not (tmp_path / "out").exists()
