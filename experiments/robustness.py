@@ -50,7 +50,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--env", default="door_open")
     ap.add_argument("--policy", type=Path, required=True)
     ap.add_argument("--episodes", type=int, default=200)
-    ap.add_argument("--repeat-episodes", type=int, default=20, help="episodes per fixed pose")
+    ap.add_argument(
+        "--repeat-episodes", type=int, default=20, help="episodes per fixed pose (0: no repeatability test)"
+    )
     ap.add_argument("--cells", default=",".join(CELLS), help="randomization cells (comma-separated)")
     ap.add_argument(
         "--policy-set", action="append", default=[], metavar="KEY=VALUE",
@@ -80,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
             table.setdefault(cell, {})[label] = rate_of(res)
     repeat: dict[str, dict[str, Any]] = {}
     suffix = randomize_suffix(args.repeat_randomize)
-    for k, pose in enumerate(fixed_poses(args.env)):
+    for k, pose in enumerate(fixed_poses(args.env) if args.repeat_episodes > 0 else []):  # 0: none
         for label, policy in policies.items():
             where = args.out / label / f"pose{k}{suffix}"
             res = evaluated(policy, args.env, where, args.repeat_episodes, hidden_state=pose,
@@ -116,25 +118,26 @@ def write(
         out["cells"][cell] = {
             k: {"successes": r.successes, "n": r.n, "ci95": [r.low, r.high]} for k, r in row.items()
         }
-    lines += [
-        "",
-        f"Repeatability: {args.repeat_episodes} episodes at each fixed pose (x m, y m, yaw rad); "
-        f"randomization {args.repeat_randomize}"
-        + (f"; checkpoints told {', '.join(args.policy_set)}" if args.policy_set else ""),
-        "",
-    ]
-    lines += ["| pose | expert | " + " | ".join(seeds) + " |", "|---|---|" + "---|" * len(seeds)]
-    for name, row in repeat.items():
-        pose = ", ".join(f"{v:.3f}" for v in row["pose"])
-        lines.append(
-            f"| {name} ({pose}) | {row['expert'].successes}/{row['expert'].n} | "
-            + " | ".join(f"{row[k].successes}/{row[k].n}" for k in seeds)
-            + " |"
-        )
-        out["repeatability"][name] = {
-            "pose": row["pose"],
-            **{k: {"successes": r.successes, "n": r.n} for k, r in row.items() if k != "pose"},
-        }
+    if repeat:  # --repeat-episodes 0: no repeatability test
+        lines += [
+            "",
+            f"Repeatability: {args.repeat_episodes} episodes at each fixed pose (x m, y m, yaw rad); "
+            f"randomization {args.repeat_randomize}"
+            + (f"; checkpoints told {', '.join(args.policy_set)}" if args.policy_set else ""),
+            "",
+        ]
+        lines += ["| pose | expert | " + " | ".join(seeds) + " |", "|---|---|" + "---|" * len(seeds)]
+        for name, row in repeat.items():
+            pose = ", ".join(f"{v:.3f}" for v in row["pose"])
+            lines.append(
+                f"| {name} ({pose}) | {row['expert'].successes}/{row['expert'].n} | "
+                + " | ".join(f"{row[k].successes}/{row[k].n}" for k in seeds)
+                + " |"
+            )
+            out["repeatability"][name] = {
+                "pose": row["pose"],
+                **{k: {"successes": r.successes, "n": r.n} for k, r in row.items() if k != "pose"},
+            }
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "robustness.md").write_text("\n".join(lines) + "\n")
     (args.out / "robustness.json").write_text(json.dumps(out, indent=2))

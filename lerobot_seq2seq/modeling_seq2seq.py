@@ -477,9 +477,8 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
             plan_lengths.append(n)
         if len(plans) == 1:
             return plans[0], plan_lengths[0]
-        return torch.stack(plans).mean(dim=0), torch.stack(plan_lengths).median(
-            dim=0
-        ).values  # (B, M, A), (B,)
+        mean_plan = torch.stack(plans).mean(dim=0)  # (B, M, A)
+        return mean_plan, torch.stack(plan_lengths).median(dim=0).values  # (B,)
 
     def set_ensemble(self, others: list[Seq2SeqPolicy]) -> None:
         """Plan with the average of this policy's and `others`' plans (the mean of each member's mode, step by
