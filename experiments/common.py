@@ -90,6 +90,16 @@ VARIANTS: dict[str, Variant] = {
         ),
         # lever 1: 10% of the demonstrations held out (the last 5 of 50), a checkpoint every steps / 6, the
         # one with the lowest held-out plan error kept (lerobot_seq2seq.selection)
+        # the same with a 5x floor on the features' per-step scale (robustness to gains and friction)
+        Variant(
+            "Seq2Seq (pose increments + from start; floor 0.5 mm)",
+            "seq2seq",
+            (
+                '--policy.encoder_features=["pose_increment","pose_from_start"]',
+                "--policy.encoder_feature_floor=[0.0005,0.003]",
+            ),
+            "seq2seq_pose_increment_start_floor",
+        ),
         Variant(
             "Seq2Seq-Oracle (pose increments + from start)",
             "seq2seq_oracle",

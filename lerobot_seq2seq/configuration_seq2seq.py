@@ -173,9 +173,14 @@ class Seq2SeqConfig(PreTrainedConfig):
             Why: the rail's yaw is the slope of the contact track, ~0.17 mm of x per degree and slide step,
             0.005 of the pose's dataset-wide standard deviation (33 mm); standardised per step (over
             episodes at the same step of the replayed exploration) the same change is ~0.2 units per
-            degree. A floor on each step's scale (0.1 mm, 1 mrad) keeps steps that never vary from
+            degree. A floor on each step's scale (`encoder_feature_floor`) keeps steps that never vary from
             magnifying nothing into noise. A departure from the paper (issue 26's "input geometry" lever);
             [] (default) gives the paper's tokens (o_t, a_t).
+        encoder_feature_floor: (position m, rotation rad), the smallest per-step scale of the geometry
+            features (default 0.1 mm, 1 mrad). Steps whose motion is the same in every demonstration get
+            this scale: a perturbation that changes the motion there (another controller gain, friction)
+            moves the features by (its change / floor) units, so a larger floor trades precision in
+            training's conditions for robustness to conditions it did not see (docs/results.md).
         observation_latency_steps: L, the known latency of the robot's observations in control steps (a
             run-time setting, not used in training; take it from the sensing pipeline's data sheet or a
             measurement: a ROS pipeline feeding a 10 Hz loop is typically 1). The policy reads the
@@ -237,6 +242,7 @@ class Seq2SeqConfig(PreTrainedConfig):
     augment_wrench_noise: list[float] = field(default_factory=lambda: [0.3, 0.01])
     augment_wrench_scale: float = 0.15
     encoder_features: list[str] = field(default_factory=list)
+    encoder_feature_floor: list[float] = field(default_factory=lambda: [1e-4, 1e-3])
     observation_latency_steps: int = 0
     homing: bool = True
     homing_tolerance: list[float] = field(default_factory=lambda: [0.0005, 0.005])
@@ -321,6 +327,12 @@ class Seq2SeqConfig(PreTrainedConfig):
             "encoder_features",
             self.encoder_features,
             f"a list of distinct names among {ENCODER_FEATURES} (or [])",
+        )
+        _require(
+            len(self.encoder_feature_floor) == 2 and all(float(v) > 0 for v in self.encoder_feature_floor),
+            "encoder_feature_floor",
+            self.encoder_feature_floor,
+            "two floats > 0: (position m, rotation rad)",
         )
         _require(
             isinstance(self.observation_latency_steps, int) and 0 <= self.observation_latency_steps <= 10,

@@ -46,10 +46,6 @@ from .processor_seq2seq import state_standardizer
 logger = logging.getLogger(__name__)
 
 
-# Floors of the geometry features' per-step scale, physical (m, rad): Seq2SeqConfig.encoder_features.
-FEATURE_FLOOR = (1e-4, 1e-3)
-
-
 def pose_features(obs: Tensor, names: list[str]) -> Tensor:
     """The geometry features `names` (Seq2SeqConfig.encoder_features) of explorations (B, T, O): (B, T, 6k),
     in the observation's units (standardised pose differences), before their per-step standardisation."""
@@ -258,7 +254,8 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
         "backbone", "latent_dim", "dim_model", "n_heads", "n_encoder_layers", "n_decoder_layers",
         "n_components", "max_exploration_steps", "max_skill_steps", "oracle_weight", "oracle_all_steps",
         "wrench_reference", "wrench_reference_frames", "augment_wrench_bias", "augment_wrench_noise",
-        "augment_wrench_scale", "encoder_features", "plan_sampling", "exploration_bank_size",
+        "augment_wrench_scale", "encoder_features", "encoder_feature_floor", "plan_sampling",
+        "exploration_bank_size",
     )  # fmt: skip
     bank_actions: Tensor
     bank_lengths: Tensor
@@ -331,7 +328,8 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
             if config.encoder_features and self._table is not None:
                 # The floor in standardised units: physical floor / the pose's scale (state_scale).
                 pose_scale = self.state_scale[schema.POSE_SLICE]  # (6,)
-                phys = torch.tensor([FEATURE_FLOOR[0]] * 3 + [FEATURE_FLOOR[1]] * 3)  # (6,)
+                pos, rot = config.encoder_feature_floor  # m, rad
+                phys = torch.tensor([pos] * 3 + [rot] * 3)  # (6,)
                 floor = (phys / pose_scale).repeat(len(config.encoder_features))  # (F,)
                 self.model.fit_feature_stats(self._table.explore_obs, self._table.explore_len, floor)
         self._generator = torch.Generator().manual_seed(config.bank_seed)

@@ -9,7 +9,7 @@ import torch
 
 from dataset_tools import schema
 from lerobot_seq2seq import Seq2SeqConfig
-from lerobot_seq2seq.modeling_seq2seq import FEATURE_FLOOR, Seq2SeqPolicy, pose_features
+from lerobot_seq2seq.modeling_seq2seq import Seq2SeqPolicy, pose_features
 from tests.policy.conftest import M_MAX, T_MAX, batch_of, build, small_config, training_dataset
 
 
@@ -23,8 +23,9 @@ def test_pose_features_are_the_pose_change_since_the_last_step_and_since_the_sta
     torch.testing.assert_close(inc.cumsum(dim=1), rel)  # the increments add up to the pose from the start
 
 
-def test_the_features_are_standardised_per_step_over_the_training_explorations(synthetic_root):
-    cfg = small_config(encoder_features=["pose_increment", "pose_from_start"])
+@pytest.mark.parametrize("floor", [[1e-4, 1e-3], [5e-3, 5e-2]])
+def test_the_features_are_standardised_per_step_over_the_training_explorations(synthetic_root, floor):
+    cfg = small_config(encoder_features=["pose_increment", "pose_from_start"], encoder_feature_floor=floor)
     policy, _, _ = build(cfg, synthetic_root)
     model, table = policy.model, policy._table
     assert table is not None
@@ -34,12 +35,11 @@ def test_the_features_are_standardised_per_step_over_the_training_explorations(s
     assert n >= 3
     torch.testing.assert_close(z[:, :n].mean(dim=0), torch.zeros(n, 12), atol=1e-4, rtol=0)
     # Each step's scale is its std over episodes, or the floor (standardised units) where that is smaller.
-    floor = (torch.tensor([FEATURE_FLOOR[0]] * 3 + [FEATURE_FLOOR[1]] * 3) / policy.state_scale[6:12]).repeat(
-        2
-    )
+    phys = torch.tensor([floor[0]] * 3 + [floor[1]] * 3)
+    floor_units = (phys / policy.state_scale[6:12]).repeat(2)
     std = f[:, :n].std(dim=0, unbiased=False)  # (n, 12)
-    torch.testing.assert_close(model.feature_scale[:n], std.maximum(floor), rtol=1e-4, atol=1e-7)
-    assert bool((model.feature_scale[0] == floor).all())  # step 0: every increment and offset is 0
+    torch.testing.assert_close(model.feature_scale[:n], std.maximum(floor_units), rtol=1e-4, atol=1e-7)
+    assert bool((model.feature_scale[0] == floor_units).all())  # step 0: every increment and offset is 0
     # The encoder takes 18 + 12 + 6 channels, and the default none of them.
     assert model.encoder.embed.in_features == schema.STATE_DIM + 12 + schema.ACTION_DIM
     plain, _, _ = build(small_config(), synthetic_root)
@@ -70,6 +70,11 @@ def test_save_load_keeps_the_feature_statistics(tmp_path, synthetic_root):
     torch.testing.assert_close(loaded.model.feature_loc, policy.model.feature_loc)
     torch.testing.assert_close(loaded.model.feature_scale, policy.model.feature_scale)
     assert loaded.model.feature_loc.shape == (T_MAX, 6) and M_MAX > 0
+
+
+def test_a_floor_must_be_two_positive_numbers():
+    with pytest.raises(ValueError, match=re.escape("Seq2SeqConfig.encoder_feature_floor=[0.001] is invalid")):
+        Seq2SeqConfig(encoder_feature_floor=[0.001])
 
 
 @pytest.mark.parametrize("value", [["velocity"], ["pose_increment", "pose_increment"]])
