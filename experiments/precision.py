@@ -36,6 +36,7 @@ from common import (
 )
 from pose_diagnosis import held_out_plan_errors
 
+from dataset_tools.writer import write_text_atomic
 from lerobot_seq2seq.scripts.eval import LeRobotPolicy
 from lerobot_seq2seq.scripts.replay import load_policy
 from lerobot_seq2seq.selection import selected_checkpoint
@@ -59,8 +60,7 @@ def cached_errors(cache: Path, compute: Any) -> np.ndarray:
     if cache.is_file():
         return np.array(json.loads(cache.read_text()))
     errors = np.asarray(compute())
-    cache.parent.mkdir(parents=True, exist_ok=True)
-    cache.write_text(json.dumps(errors.round(4).tolist()))
+    write_text_atomic(cache, json.dumps(errors.round(4).tolist()))  # a killed run leaves no half cache
     return errors
 
 
