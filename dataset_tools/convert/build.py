@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any, Final
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from dataset_tools import schema
 from dataset_tools.convert import resample as rs
@@ -37,9 +38,49 @@ from dataset_tools.validate import NEAR_PI
 
 RATE_MISMATCH: Final = 0.05  # a table's rows may be this share off `fps` (jitter) and still be its frames
 MAX_ROW_GAP: Final = 2.5  # a table's rows (its frames) may be this many median intervals apart: 1 row lost
+EULER_SLACK: Final = 1e-6  # rad: an Euler angle in radians may be this far beyond 2 pi (rounding)
 
 # prepare(values) -> (values, None) or (None, (message, row)): a field's own check/transform of raw samples
 Prepare = Callable[[np.ndarray], tuple[np.ndarray | None, tuple[str, int | None] | None]]
+
+
+def euler_quaternions(angles: np.ndarray, o: Orientation) -> tuple[np.ndarray | None, tuple[str, int] | None]:
+    """(N, 3) Euler angles in the block's convention (`o.axes`, `o.degrees`) -> (N, 4) unit quaternions
+    (w, x, y, z), through scipy's `Rotation.from_euler` (exact at every angle, gimbal lock included: only
+    the way back to angles is singular there). Angles in radians beyond 2 pi are refused: degrees logged
+    without `degrees: true` (a KUKA's A, B, C are)."""
+    if not o.degrees:
+        far = np.flatnonzero(np.abs(angles).max(axis=1) > 2 * np.pi + EULER_SLACK)
+        if far.size:
+            k = int(far[0])
+            worst = angles[k][np.argmax(np.abs(angles[k]))]
+            return None, (
+                f"Euler angle {worst:g} rad ({far.size} row(s) beyond 2 pi), "
+                "expected radians within [-2 pi, 2 pi]: if the log is in degrees, set `degrees: true` in "
+                "this orientation block",
+                k,
+            )
+    xyzw = Rotation.from_euler(o.euler_sequence, angles, degrees=o.degrees).as_quat()  # (N, 4)
+    return xyzw[:, [3, 0, 1, 2]], None
+
+
+def rotvec_quaternions(r: np.ndarray) -> tuple[np.ndarray | None, tuple[str, int] | None]:
+    """(N, 3) rotation vectors -> (N, 4) unit quaternions (w, x, y, z). A norm beyond pi + `NEAR_PI` is
+    refused: robots (and scipy) write the angle within [0, pi], so three numbers that are not are another
+    representation, most likely Euler angles (a KUKA log's A, B, C near -pi), which as a rotation vector
+    would be a wrong orientation and rotate the wrench wrong, silently."""
+    norm = np.linalg.norm(r, axis=1)  # (N,)
+    far = np.flatnonzero(norm > np.pi + NEAR_PI)
+    if far.size:
+        k = int(far[0])
+        return None, (
+            f"rotation vector norm {norm[k]:.3f} rad ({far.size} row(s) above pi + {NEAR_PI:g}), expected an "
+            "axis * angle with the angle at most pi, as robots write it: if these are Euler angles, map them "
+            "as {euler: [...], axes: ...} (e.g. axes: sxyz); a rotation vector unwrapped past pi: write it "
+            "as a quaternion",
+            k,
+        )
+    return rotvec_to_quat(r), None
 
 
 def _per_episode(value: Any, name: str) -> Any:
@@ -279,8 +320,10 @@ class _Builder:
                 return q / np.linalg.norm(q, axis=1, keepdims=True), None
 
             self.r.declare(key, o.quaternion, group, 4, method, prep)
+        elif o.euler is not None:
+            self.r.declare(key, o.euler, group, 3, method, lambda a: euler_quaternions(a, o))
         else:
-            self.r.declare(key, o.rotvec, group, 3, method, lambda r: (rotvec_to_quat(r), None))
+            self.r.declare(key, o.rotvec, group, 3, method, rotvec_quaternions)
 
     def declare(self) -> None:
         m, r = self.m, self.r

@@ -131,17 +131,40 @@ class SensorMount:
 
 
 QUATERNION_ORDERS = ("wxyz", "xyzw")
+ORIENTATION_KINDS = ("quaternion", "rotvec", "euler")
+# Euler conventions as ROS tf / transforms3d write them: 's' (static axes: extrinsic) or 'r' (rotating axes:
+# intrinsic), then the three axes in the order of the three angles (no axis twice in a row)
+EULER_FRAMES = {"s": str.lower, "r": str.upper}  # -> scipy's sequence: 'xyz' extrinsic, 'XYZ' intrinsic
+EULER_AXES = tuple(
+    f + a + b + c for f in EULER_FRAMES for a in "xyz" for b in "xyz" for c in "xyz" if a != b and b != c
+)
+KIND_NAMES = {"quaternion": "a quaternion", "rotvec": "a rotvec", "euler": "Euler angles"}  # for messages
+ORIENTATION_EXPECTED = (
+    "{quaternion: [4 refs][, order: wxyz|xyzw]}, {rotvec: [3 refs]} or "
+    "{euler: [3 refs], axes: sxyz|rzyx|...[, degrees: true]}"
+)
 
 
 @dataclass
 class Orientation:
-    """One orientation block (`orientation:` or `target: {orientation:}`): a quaternion or a rotation
-    vector; `order` is this block's quaternion order (None: the mapping's `quaternion_order`), as a log
-    may write its measured pose w-first and its commanded pose x-first."""
+    """One orientation block (`orientation:` or `target: {orientation:}`): a quaternion, a rotation vector
+    or three Euler angles; `order` is this block's quaternion order (None: the mapping's
+    `quaternion_order`), as a log may write its measured pose w-first and its commanded pose x-first;
+    `axes` is an Euler block's convention (one of `EULER_AXES`) and `degrees` its unit (False: rad)."""
 
     quaternion: Ref | None = None
     rotvec: Ref | None = None
+    euler: Ref | None = None
     order: str | None = None
+    axes: str | None = None
+    degrees: bool = False
+
+    @property
+    def euler_sequence(self) -> str:
+        """An Euler block's `axes` as scipy's `Rotation.from_euler` sequence: 'sxyz' -> 'xyz' (extrinsic),
+        'rzyx' -> 'ZYX' (intrinsic)."""
+        assert self.axes is not None, "an Euler block without axes is refused by parse_mapping"
+        return EULER_FRAMES[self.axes[0]](self.axes[1:])
 
 
 @dataclass
@@ -231,18 +254,22 @@ def _orientation(raw: Any, path: str, name: str, problems: list[Problem]) -> Ori
     def bad(field: str, msg: str) -> None:
         problems.append(Problem(message=msg, **where(path, "-", "-", field)))
 
-    kinds = [k for k in ("quaternion", "rotvec") if isinstance(raw, dict) and k in raw]
-    if not isinstance(raw, dict) or set(raw) - {"quaternion", "rotvec", "order"} or len(kinds) != 1:
-        bad(
-            name,
-            f"got {raw!r}, expected {{quaternion: [4 refs][, order: wxyz|xyzw]}} or {{rotvec: [3 refs]}}",
-        )
+    kinds = [k for k in ORIENTATION_KINDS if isinstance(raw, dict) and k in raw]
+    if (
+        not isinstance(raw, dict)
+        or set(raw) - {*ORIENTATION_KINDS, "order", "axes", "degrees"}
+        or len(kinds) != 1
+    ):
+        bad(name, f"got {raw!r}, expected {ORIENTATION_EXPECTED}")
         return Orientation()
-    o = Orientation(quaternion=raw.get("quaternion"), rotvec=raw.get("rotvec"))
+    o = Orientation(quaternion=raw.get("quaternion"), rotvec=raw.get("rotvec"), euler=raw.get("euler"))
     if "order" in raw:
         order = raw["order"]
-        if o.rotvec is not None:
-            bad(f"{name}.order", f"{order!r} given with a rotvec, expected no order (it is a quaternion's)")
+        if o.quaternion is None:
+            bad(
+                f"{name}.order",
+                f"{order!r} given with {KIND_NAMES[kinds[0]]}, expected no order (it is a quaternion's)",
+            )
         elif order not in QUATERNION_ORDERS:
             bad(
                 f"{name}.order",
@@ -251,7 +278,41 @@ def _orientation(raw: Any, path: str, name: str, problems: list[Problem]) -> Ori
             )
         else:
             o.order = str(order)
+    for key in ("axes", "degrees"):
+        if key in raw and o.euler is None:
+            bad(
+                f"{name}.{key}",
+                f"{raw[key]!r} given with {KIND_NAMES[kinds[0]]}, expected no {key} (it is an Euler block's)",
+            )
+    if o.euler is not None:
+        _euler_convention(raw, o, lambda key, msg: bad(f"{name}.{key}", msg))
     return o
+
+
+def _euler_convention(raw: dict[str, Any], o: Orientation, bad: Callable[[str, str], None]) -> None:
+    """An Euler block's `axes` (required: three angles mean nothing without their convention) and
+    `degrees` (optional, default false: radians like every angle in the mapping)."""
+    axes = raw.get("axes")
+    how = (
+        "expected 's' (static axes: extrinsic) or 'r' (rotating axes: intrinsic) then the three axes in the "
+        "order of the angles, none twice in a row, e.g. sxyz (roll, pitch, yaw about fixed x, y, z: ROS "
+        "tf's default), rzyx (about z, then the new y, then the new x: KUKA's A, B, C) or rzxz; scipy's "
+        "'xyz' is sxyz, its 'ZYX' rzyx"
+    )
+    if axes is None:
+        bad("axes", "missing: an Euler block needs its convention; " + how)
+    elif axes not in EULER_AXES:
+        bad("axes", f"{axes!r}, {how}")
+    else:
+        o.axes = str(axes)
+    degrees = raw.get("degrees", False)
+    if not isinstance(degrees, bool):
+        bad(
+            "degrees",
+            f"{degrees!r}, expected true (the angles are in degrees) or false (radians, the default)",
+        )
+    else:
+        o.degrees = degrees
 
 
 def _sensor_mount(raw: Any, bad: Callable[[str, str], None]) -> SensorMount | None:
@@ -376,7 +437,7 @@ def parse_mapping(raw: Any, path: str = "<mapping>") -> Mapping:
         if not isinstance(t, dict) or "position" not in t or "orientation" not in t:
             bad(
                 "target",
-                f"got {t!r}, expected {{position: [3 refs], orientation: {{quaternion|rotvec: ...}}}}",
+                f"got {t!r}, expected {{position: [3 refs], orientation: {{quaternion|rotvec|euler: ...}}}}",
             )
         else:
             m.target_position = t["position"]
@@ -394,8 +455,8 @@ def parse_mapping(raw: Any, path: str = "<mapping>") -> Mapping:
         bad("wrench", "give either 'wrench' (6 values) or both 'force' (3) and 'torque' (3)")
     if m.position is None:
         bad("position", "missing: expected the 3 references of the EE position (m)")
-    if (m.orientation.quaternion is None) == (m.orientation.rotvec is None):
-        bad("orientation", "missing: expected {quaternion: [qw, qx, qy, qz]} or {rotvec: [rx, ry, rz]}")
+    if "orientation" not in raw:
+        bad("orientation", f"missing: expected {ORIENTATION_EXPECTED}")
     if m.velocity == DERIVE and (m.linear_velocity is not None or m.angular_velocity is not None):
         bad("velocity", "'derive' takes both parts from the pose: give no linear_velocity/angular_velocity")
     elif (m.velocity is None) == (m.linear_velocity is None and m.angular_velocity is None) or (
