@@ -425,7 +425,8 @@ def _wrench_findings(w: np.ndarray, file: str, episode: int) -> list[Problem]:
             "mapping's wrench columns / topic)"
             if spread == 0.0
             else "an offset the sensor was not tared for (bias it before recording, or subtract the "
-            "unloaded reading), or a steady load such as the tool's weight without gravity compensation"
+            "unloaded reading), a steady load such as the tool's weight without gravity compensation, or a "
+            "force the controller held on purpose (a steady push: then the log has no contact to learn from)"
         )
         out.append(
             Problem(

@@ -222,8 +222,9 @@ def test_the_kuka_log_converts_at_10hz_with_its_times_rotation_and_wrench_frame_
     assert [str(f).split(": ", 1)[1] for f in rep.findings] == [
         "episode 0, row -, field 'observation.state[0:3]': force |f| = 24.84 N in every frame (std 0.121 N "
         "over 238 frames), expected a measured force that varies with contact; likely cause: an offset the "
-        "sensor was not tared for (bias it before recording, or subtract the unloaded reading), or a steady "
-        "load such as the tool's weight without gravity compensation"
+        "sensor was not tared for (bias it before recording, or subtract the unloaded reading), a steady "
+        "load such as the tool's weight without gravity compensation, or a force the controller held on "
+        "purpose (a steady push: then the log has no contact to learn from)"
     ]
 
 
