@@ -19,6 +19,7 @@ from typing import Any
 
 from dataset_tools.reader import load_info
 from dataset_tools.record import record
+from lerobot_seq2seq.configuration_seq2seq import RELEASE_DEFAULTS
 from lerobot_seq2seq.scripts.demo import config_for, train
 from lerobot_seq2seq.scripts.eval import EvalConfig, evaluate
 from lerobot_seq2seq.scripts.stats import SuccessRate
@@ -44,72 +45,100 @@ class Variant:
         return self.slug or self.config
 
 
-def sensor_zero(**fields: Any) -> tuple[str, ...]:
-    """lerobot-train flags that pin every sensor-zero field of Seq2SeqConfig: the values it had before 0.2.0
-    (configuration_seq2seq.LEGACY_DEFAULTS: the absolute wrench, no augmentation), updated with `fields`.
-    Variants measured before the defaults changed pin them, so that their runs on disk stay what they were
-    trained as and a rerun trains the same thing."""
-    from lerobot_seq2seq.configuration_seq2seq import LEGACY_DEFAULTS
+def pinned(release: str, **fields: Any) -> tuple[str, ...]:
+    """lerobot-train flags that pin every field whose default a release changed (configuration_seq2seq.
+    RELEASE_DEFAULTS: the sensor zero, the augmentation, the geometry features) to its value in `release`,
+    updated with `fields`. Variants measured before the defaults changed pin them, so that their runs on disk
+    stay what they were trained as and a rerun trains the same thing."""
+    values = {**RELEASE_DEFAULTS[release], **fields}
 
-    values = {**LEGACY_DEFAULTS, **fields}
-    return tuple(f"--policy.{k}={str(v).replace(' ', '')}" for k, v in values.items())
+    def flag(v: Any) -> str:  # a list as JSON (draccus reads it), a string or number as it is
+        return json.dumps(v, separators=(",", ":")) if isinstance(v, list) else str(v)
+
+    return tuple(f"--policy.{k}={flag(v)}" for k, v in values.items())
+
+
+def sensor_zero(**fields: Any) -> tuple[str, ...]:
+    """`pinned` to the defaults before 0.2.0 (the absolute wrench, no augmentation, no geometry features),
+    updated with `fields`."""
+    return pinned("0.1.0", **fields)
 
 
 ABSOLUTE = sensor_zero()  # the absolute wrench, no augmentation: Seq2SeqConfig's defaults before 0.2.0
-# the 0.2.0 defaults: the wrench from a 5-reading start, noise augmentation, no scale augmentation
-V020 = sensor_zero(wrench_reference="start", wrench_reference_frames=5, augment_wrench_noise=[0.3, 0.01])
+V020 = pinned("0.2.0")  # the wrench from a 5-reading start, noise augmentation, no scale augmentation
+V030 = pinned("0.3.0")  # + a per-sample wrench scale in training, no geometry features
+# the encoder features with their first floor (0.1 mm, 1 mrad), as the lever rows were measured
+FEATURES = pinned("0.3.0", encoder_features=["pose_increment", "pose_from_start"])
+PAPER = (*ABSOLUTE, "--policy.decoder_input_noise=0.0")  # the paper's configuration (README, "Departures")
 
 VARIANTS: dict[str, Variant] = {
     v.name: v
     for v in (
-        # the defaults (0.3.0: the 0.2.0 defaults + a per-sample wrench scale in training)
-        Variant("Seq2Seq", "seq2seq", (), "seq2seq_scale"),
+        # the defaults (0.4.0: the 0.3.0 defaults + the exploration's geometry features, floor 0.5 mm)
+        Variant("Seq2Seq", "seq2seq", (), "seq2seq_v040"),
+        Variant("Seq2Seq-Oracle", "seq2seq_oracle", (), "seq2seq_oracle_v040"),
+        Variant("Seq2Seq-LSTM", "seq2seq_lstm", (), "seq2seq_lstm_v040"),
+        # the paper's configuration: its encoder tokens (o_t, a_t), the absolute wrench, no augmentation, no
+        # decoder input noise (the skill-length head, the via-point standardisation and homing stay)
+        Variant("Seq2Seq (paper)", "seq2seq", PAPER, "seq2seq_paper"),
+        Variant("Seq2Seq-Oracle (paper)", "seq2seq_oracle", PAPER, "seq2seq_oracle_paper"),
+        # the 0.3.0 defaults (the 0.2.0 defaults + a per-sample wrench scale in training)
+        Variant("Seq2Seq (0.3.0 defaults)", "seq2seq", V030, "seq2seq_scale"),
         # the steps of the training config (configs/<task>_seq2seq.json), twice the experiments' 1,500
-        Variant("Seq2Seq (3000 steps)", "seq2seq", (), "seq2seq_scale_3000", steps=3000),
-        Variant("Seq2Seq-Oracle", "seq2seq_oracle", (), "seq2seq_oracle_scale"),
+        Variant("Seq2Seq (0.3.0 defaults; 3000 steps)", "seq2seq", V030, "seq2seq_scale_3000", steps=3000),
+        Variant("Seq2Seq-Oracle (0.3.0 defaults)", "seq2seq_oracle", V030, "seq2seq_oracle_scale"),
         Variant(
-            "Seq2Seq-Oracle (every z_t)",
+            "Seq2Seq-Oracle (every z_t; 0.3.0 defaults)",
             "seq2seq_oracle",
-            ("--policy.oracle_all_steps=true",),
+            (*V030, "--policy.oracle_all_steps=true"),
             "oracle_all_scale",
         ),
-        Variant("Seq2Seq-LSTM", "seq2seq_lstm", (), "seq2seq_lstm_scale"),
-        # issue 26's levers on the snap-on's precision, each alone against the defaults
-        Variant("Seq2Seq (latent 32)", "seq2seq", ("--policy.latent_dim=32",), "seq2seq_latent32"),
+        Variant("Seq2Seq-LSTM (0.3.0 defaults)", "seq2seq_lstm", V030, "seq2seq_lstm_scale"),
+        # issue 26's levers on the snap-on's precision, each alone against the 0.3.0 defaults
+        Variant("Seq2Seq (latent 32)", "seq2seq", (*V030, "--policy.latent_dim=32"), "seq2seq_latent32"),
         Variant(
             "Seq2Seq (pose increments)",
             "seq2seq",
-            ('--policy.encoder_features=["pose_increment"]',),
+            pinned("0.3.0", encoder_features=["pose_increment"]),
             "seq2seq_pose_increment",
         ),
         Variant(
-            "Seq2Seq (pose increments + from start)",
-            "seq2seq",
-            ('--policy.encoder_features=["pose_increment","pose_from_start"]',),
-            "seq2seq_pose_increment_start",
+            "Seq2Seq (pose increments + from start)", "seq2seq", FEATURES, "seq2seq_pose_increment_start"
         ),
-        # lever 1: 10% of the demonstrations held out (the last 5 of 50), a checkpoint every steps / 6, the
-        # one with the lowest held-out plan error kept (lerobot_seq2seq.selection)
-        # the same with a 5x floor on the features' per-step scale (robustness to gains and friction)
+        # the features with a 5x floor on their per-step scale (robustness to gains and friction): the 0.4.0
+        # defaults, trained before they were, with the same flags' values
         Variant(
             "Seq2Seq (pose increments + from start; floor 0.5 mm)",
             "seq2seq",
-            (
-                '--policy.encoder_features=["pose_increment","pose_from_start"]',
-                "--policy.encoder_feature_floor=[0.0005,0.003]",
-            ),
+            pinned("0.4.0"),
             "seq2seq_pose_increment_start_floor",
+        ),
+        # 20x the floor: 2 mm, 10 mrad (the robustness lever's next step)
+        Variant(
+            "Seq2Seq (pose increments + from start; floor 2 mm)",
+            "seq2seq",
+            pinned("0.4.0", encoder_feature_floor=[0.002, 0.01]),
+            "seq2seq_pose_increment_start_floor2",
         ),
         Variant(
             "Seq2Seq-Oracle (pose increments + from start)",
             "seq2seq_oracle",
-            ('--policy.encoder_features=["pose_increment","pose_from_start"]',),
+            FEATURES,
             "seq2seq_oracle_pose_increment_start",
         ),
+        # lever 4: Eq. 7 on a 3-D linear head of a 16-D belief (Seq2Seq.estimate)
+        Variant(
+            "Seq2Seq-Oracle (latent 16 + 3-D head; pose increments + from start)",
+            "seq2seq_oracle",
+            (*FEATURES, "--policy.latent_dim=16"),
+            "seq2seq_oracle_latent16_pose_increment_start",
+        ),
+        # lever 1: 10% of the demonstrations held out (the last 5 of 50), a checkpoint every steps / 6, the
+        # one with the lowest held-out plan error kept (lerobot_seq2seq.selection)
         Variant(
             "Seq2Seq (pose increments + from start; selected)",
             "seq2seq",
-            ('--policy.encoder_features=["pose_increment","pose_from_start"]',),
+            FEATURES,
             "seq2seq_pose_increment_start_selected",
             holdout=0.1,
         ),
@@ -175,7 +204,7 @@ VARIANTS: dict[str, Variant] = {
         ),
     )
 }
-TABLE_VARIANTS = ("Seq2Seq", "Seq2Seq-Oracle", "Seq2Seq-Oracle (every z_t)", "Seq2Seq-LSTM", "BC-LSTM")
+TABLE_VARIANTS = ("Seq2Seq", "Seq2Seq-Oracle", "Seq2Seq-LSTM", "BC-LSTM")
 LEROBOT_VARIANTS = ("ACT (LeRobot)", "Diffusion (LeRobot)")
 
 

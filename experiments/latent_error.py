@@ -53,7 +53,8 @@ def online_errors(ckpt: Path, env_name: str, episodes: int, seed: int) -> tuple[
             obs, _, term, trunc, info = env.step(action)
             if term or trunc:
                 break
-        z = torch.stack(policy.online_latents)[:, 0].numpy()  # (T, 3) standardised: one per exploration step
+        with torch.no_grad():  # (T, 3) standardised, one per exploration step (a wide belief: its head's)
+            z = policy.model.estimate(torch.stack(policy.online_latents)[:, 0]).numpy()
         estimate = z * std + mean  # (T, 3) x m, y m, yaw rad
         err = np.abs(estimate - truth)
         err[:, 2] = np.abs((estimate[:, 2] - truth[2] + np.pi) % (2 * np.pi) - np.pi)

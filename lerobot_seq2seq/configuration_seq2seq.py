@@ -28,13 +28,33 @@ WRENCH_REFERENCES = ("absolute", "start")
 # What a checkpoint saved before a field existed, or before its default changed, meant by it: a config.json
 # without the key is read with this value, not with today's default (restore_legacy_defaults; the
 # frozen-output fixtures of tests/fixtures are such checkpoints). The sensor-zero defaults changed in 0.2.0
-# (docs/results.md, "Robustness": the absolute wrench lost up to 22 points to a 1.5 N sensor bias) and the
-# wrench-scale augmentation became a default in 0.3.0 (the controller-gains factor).
+# (docs/results.md, "Robustness": the absolute wrench lost up to 22 points to a 1.5 N sensor bias), the
+# wrench-scale augmentation became a default in 0.3.0 (the controller-gains factor), and the exploration's
+# geometry features in 0.4.0 (the snap-on's precision: docs/results.md, "Precision levers").
 LEGACY_DEFAULTS: dict[str, Any] = {
     "wrench_reference": "absolute",
     "wrench_reference_frames": 1,
     "augment_wrench_noise": [0.0, 0.0],
     "augment_wrench_scale": 0.0,  # default 0.15 since 0.3.0
+    "encoder_features": [],  # default ["pose_increment", "pose_from_start"] since 0.4.0
+    "encoder_feature_floor": [1e-4, 1e-3],  # default [5e-4, 3e-3] since 0.4.0
+}
+# The defaults of each release that changed one, for the experiments that pin an older generation
+# (experiments/common.py) and the tests: {release: {field: value}} over the fields of LEGACY_DEFAULTS.
+RELEASE_DEFAULTS: dict[str, dict[str, Any]] = {
+    "0.1.0": dict(LEGACY_DEFAULTS),
+    "0.2.0": {
+        **LEGACY_DEFAULTS,
+        "wrench_reference": "start",
+        "wrench_reference_frames": 5,
+        "augment_wrench_noise": [0.3, 0.01],
+    },
+}
+RELEASE_DEFAULTS["0.3.0"] = {**RELEASE_DEFAULTS["0.2.0"], "augment_wrench_scale": 0.15}
+RELEASE_DEFAULTS["0.4.0"] = {
+    **RELEASE_DEFAULTS["0.3.0"],
+    "encoder_features": ["pose_increment", "pose_from_start"],
+    "encoder_feature_floor": [5e-4, 3e-3],
 }
 PLAN_SAMPLING = ("mode", "sample")
 # Encoder input features computed from the exploration's EE pose (Seq2SeqConfig.encoder_features).
@@ -130,10 +150,13 @@ class Seq2SeqConfig(PreTrainedConfig):
         n_components: K, the number of Gaussians of the mixture-density head (Eq. 5).
         min_std: floor on the mixture's standard deviations, in standardised via-point units.
         oracle_weight: w of the supervised term w * ||z_T - e||^2 (Eq. 7, "Seq2Seq-Oracle"); 0 disables it.
+            With latent_dim == 3 (the paper) z_T is the estimate of e; with a wider belief the term
+            supervises a linear 3-D head of it, ||W z_T + b - e||^2 (`Seq2Seq.estimate`; a departure, an
+            option: the belief may carry more than the pose, e.g. the contact track's shape).
         oracle_all_steps: supervise every online belief z_t of the exploration, not only z_T (the term
             becomes the mean of ||z_t - e||^2 over the valid exploration steps; a departure from Eq. 7, an
             option: it asks the estimate to be right as early as the touches allow, the paper's Fig. 8b).
-            It needs `observation.hidden_state` in the dataset and latent_dim == 3.
+            It needs `observation.hidden_state` in the dataset.
         wrench_reference: "start" (default) subtracts the exploration's start reading (the mean of its first
             `wrench_reference_frames`, taken before any touch) from every reading of the exploration, the
             way a real F/T sensor is re-zeroed before a task, so that a constant sensor bias cancels exactly
@@ -174,13 +197,18 @@ class Seq2SeqConfig(PreTrainedConfig):
             0.005 of the pose's dataset-wide standard deviation (33 mm); standardised per step (over
             episodes at the same step of the replayed exploration) the same change is ~0.2 units per
             degree. A floor on each step's scale (`encoder_feature_floor`) keeps steps that never vary from
-            magnifying nothing into noise. A departure from the paper (issue 26's "input geometry" lever);
-            [] (default) gives the paper's tokens (o_t, a_t).
+            magnifying nothing into noise. A departure from the paper (issue 26's "input geometry" lever).
+            Default both (0.4.0; measured on the snap-on, 50 demonstrations, three seeds: 85.7% against
+            38.3% for the paper's tokens, the door 99%+; docs/results.md, "Precision levers"); [] gives the
+            paper's tokens (o_t, a_t), the default before 0.4.0.
         encoder_feature_floor: (position m, rotation rad), the smallest per-step scale of the geometry
-            features (default 0.1 mm, 1 mrad). Steps whose motion is the same in every demonstration get
-            this scale: a perturbation that changes the motion there (another controller gain, friction)
-            moves the features by (its change / floor) units, so a larger floor trades precision in
-            training's conditions for robustness to conditions it did not see (docs/results.md).
+            features. Steps whose motion is the same in every demonstration get this scale: a perturbation
+            that changes the motion there (another controller gain, friction) moves the features by (its
+            change / floor) units, so a larger floor trades precision in training's conditions for
+            robustness to conditions it did not see. Default 0.5 mm, 3 mrad (0.4.0; the snap-on, three seeds:
+            clean 85.7%, controller gains 71.3%, `realistic` told the latency 58.8%; with 0.1 mm, 1 mrad
+            85.2%, 56.7%, 47.0%; with 2 mm, 10 mrad 68.0% clean on the seed where both made 88.5%;
+            docs/results.md).
         observation_latency_steps: L, the known latency of the robot's observations in control steps (a
             run-time setting, not used in training; take it from the sensing pipeline's data sheet or a
             measurement: a ROS pipeline feeding a 10 Hz loop is typically 1). The policy reads the
@@ -241,8 +269,8 @@ class Seq2SeqConfig(PreTrainedConfig):
     augment_wrench_bias: list[float] = field(default_factory=lambda: [0.0, 0.0])
     augment_wrench_noise: list[float] = field(default_factory=lambda: [0.3, 0.01])
     augment_wrench_scale: float = 0.15
-    encoder_features: list[str] = field(default_factory=list)
-    encoder_feature_floor: list[float] = field(default_factory=lambda: [1e-4, 1e-3])
+    encoder_features: list[str] = field(default_factory=lambda: ["pose_increment", "pose_from_start"])
+    encoder_feature_floor: list[float] = field(default_factory=lambda: [5e-4, 3e-3])
     observation_latency_steps: int = 0
     homing: bool = True
     homing_tolerance: list[float] = field(default_factory=lambda: [0.0005, 0.005])
@@ -365,10 +393,10 @@ class Seq2SeqConfig(PreTrainedConfig):
         )
         _require(self.length_weight >= 0.0, "length_weight", self.length_weight, "a float >= 0")
         _require(
-            self.oracle_weight == 0.0 or self.latent_dim == schema.HIDDEN_DIM,
+            self.oracle_weight == 0.0 or self.latent_dim >= schema.HIDDEN_DIM,
             "latent_dim",
             self.latent_dim,
-            f"{schema.HIDDEN_DIM} (the hidden-state size) when oracle_weight > 0",
+            f">= {schema.HIDDEN_DIM} (the hidden-state size) when oracle_weight > 0",
         )
         _require(
             len(self.max_action_step) == schema.ACTION_DIM and all(v > 0 for v in self.max_action_step),

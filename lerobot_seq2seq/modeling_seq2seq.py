@@ -80,6 +80,14 @@ class Seq2Seq(nn.Module):
             nn.GELU(),
             nn.Linear(config.dim_model, config.max_skill_steps),
         )
+        # Eq. 7 on a wide belief (latent_dim > 3, oracle_weight > 0): the supervised estimate is a linear 3-D
+        # head of z_T, not z_T itself (a departure, issue 26's lever 4; with latent_dim == 3 z_T is the
+        # estimate, as in the paper, and no head exists, so such checkpoints load as before).
+        self.oracle_head = (
+            nn.Linear(config.latent_dim, schema.HIDDEN_DIM)
+            if config.oracle_weight > 0 and config.latent_dim != schema.HIDDEN_DIM
+            else None
+        )
         # Fixed from the training data at creation, saved with the checkpoint (see module docstring).
         self.register_buffer("action_scale", torch.ones(A))
         self.register_buffer("viapoint_loc", torch.zeros(A))
@@ -114,6 +122,11 @@ class Seq2Seq(nn.Module):
             parts.append((f - self.feature_loc[:T]) / self.feature_scale[:T])  # (B, T, F) per step
         tokens = torch.cat([*parts, act / self.action_scale], dim=-1)  # (B, T, O + F + A)
         return self.encoder(tokens)  # (B, T, Z)
+
+    def estimate(self, z: Tensor) -> Tensor:
+        """The hidden-pose estimate (..., 3), standardised, of beliefs z (..., Z): z itself when Z = 3 (Eq. 7
+        as in the paper), the oracle head of z when the belief is wider."""
+        return z if self.oracle_head is None else self.oracle_head(z)
 
     @torch.no_grad()
     def fit_feature_stats(self, explore_obs: Tensor, lengths: Tensor, floor: Tensor) -> None:
@@ -185,11 +198,11 @@ class Seq2Seq(nn.Module):
         if hidden is not None and self.config.oracle_all_steps:
             # A departure (option): every online belief is supervised, ||z_t - e||^2 averaged over the valid
             # exploration steps, so the estimate is trained to be right as early as the touches allow.
-            err = ((z_all - hidden.unsqueeze(1)) ** 2).sum(dim=-1)  # (B, T)
+            err = ((self.estimate(z_all) - hidden.unsqueeze(1)) ** 2).sum(dim=-1)  # (B, T)
             mask = ep.explore_mask.float()  # (B, T)
             out["latent_mse"] = ((err * mask).sum(dim=1) / mask.sum(dim=1).clamp(min=1)).mean()
         elif hidden is not None:
-            out["latent_mse"] = ((z_T - hidden) ** 2).sum(dim=-1).mean()  # Eq. 7's ||z_T - e||^2
+            out["latent_mse"] = ((self.estimate(z_T) - hidden) ** 2).sum(dim=-1).mean()  # Eq. 7 ||z_T - e||^2
         return out
 
     @torch.no_grad()

@@ -170,10 +170,18 @@ class LoadedPolicy:
     @property
     def oracle(self) -> bool:
         cfg = self.policy.config
-        return float(getattr(cfg, "oracle_weight", 0.0)) > 0 and int(getattr(cfg, "latent_dim", 0)) == 3
+        return float(getattr(cfg, "oracle_weight", 0.0)) > 0
 
     def unstandardise(self, z: np.ndarray) -> np.ndarray | None:
-        """(..., 3) standardised e -> (x m, y m, yaw rad); None without statistics."""
+        """Beliefs (..., Z) -> the pose estimate (x m, y m, yaw rad) (..., 3): z itself (Z = 3) or the oracle
+        head of a wider belief (Seq2Seq.estimate), un-standardised; None without statistics."""
+        model = getattr(self.policy, "model", None)
+        if model is not None and z.shape[-1] != schema.HIDDEN_DIM and hasattr(model, "estimate"):
+            import torch  # as the module's other torch users: --help stays fast
+
+            with torch.no_grad():
+                device = next(model.parameters()).device
+                z = model.estimate(torch.as_tensor(z, dtype=torch.float32, device=device)).cpu().numpy()
         if self.hidden_stats is None or z.shape[-1] != schema.HIDDEN_DIM:
             return None
         mean, scale = self.hidden_stats

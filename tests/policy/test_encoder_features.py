@@ -40,9 +40,14 @@ def test_the_features_are_standardised_per_step_over_the_training_explorations(s
     std = f[:, :n].std(dim=0, unbiased=False)  # (n, 12)
     torch.testing.assert_close(model.feature_scale[:n], std.maximum(floor_units), rtol=1e-4, atol=1e-7)
     assert bool((model.feature_scale[0] == floor_units).all())  # step 0: every increment and offset is 0
-    # The encoder takes 18 + 12 + 6 channels, and the default none of them.
+    # The encoder takes 18 + 12 + 6 channels (the default since 0.4.0), and the paper's tokens none of them.
     assert model.encoder.embed.in_features == schema.STATE_DIM + 12 + schema.ACTION_DIM
-    plain, _, _ = build(small_config(), synthetic_root)
+    default = Seq2SeqConfig()
+    assert (default.encoder_features, default.encoder_feature_floor) == (
+        ["pose_increment", "pose_from_start"],
+        [5e-4, 3e-3],
+    )
+    plain, _, _ = build(small_config(encoder_features=[]), synthetic_root)
     assert plain.model.encoder.embed.in_features == schema.STATE_DIM + schema.ACTION_DIM
     assert not any("feature_" in k for k in plain.state_dict())  # old checkpoints load as they are
 

@@ -49,7 +49,11 @@ def run(tmp_path_factory, synthetic_root):
     """A run folder whose EARLIER checkpoint (step 200) is trained and whose LAST (step 400) is untrained:
     selection must pick the one that plans better on the held-out episodes, not the last."""
     torch.manual_seed(0)
-    cfg = small_config(n_components=2, wrench_reference="absolute", augment_wrench_noise=[0.0, 0.0])
+    # the paper's tokens: on 16 synthetic episodes the geometry features' per-step statistics overfit, and
+    # this test is about what selection picks, not about the features
+    cfg = small_config(
+        n_components=2, wrench_reference="absolute", augment_wrench_noise=[0.0, 0.0], encoder_features=[]
+    )
     run = tmp_path_factory.mktemp("run")
     untrained, pre, post = build(cfg, synthetic_root)
     _save(untrained, pre, post, run, 400, synthetic_root)

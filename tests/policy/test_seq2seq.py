@@ -61,6 +61,33 @@ def test_oracle_all_steps_supervises_every_online_belief(synthetic_root):
     torch.testing.assert_close(policy.model.losses(ep, hidden)["latent_mse"], only_last)
 
 
+def test_wide_oracle_supervises_a_3d_head_of_the_belief(synthetic_root, tmp_path):
+    """oracle_weight > 0 with latent_dim > 3: Eq. 7 on a linear 3-D head of z_T (Seq2Seq.estimate), trained
+    with the rest, saved and loaded; latent_dim == 3 keeps z_T as the estimate and has no head."""
+    torch.manual_seed(0)
+    assert build(small_config(oracle_weight=1.0), synthetic_root)[0].model.oracle_head is None
+    assert build(small_config(latent_dim=8), synthetic_root)[0].model.oracle_head is None  # no oracle term
+    cfg = small_config(oracle_weight=1.0, latent_dim=8)
+    policy, pre, _ = build(cfg, synthetic_root)
+    batch = pre(batch_of(training_dataset(cfg, synthetic_root), [0, 5, 17]))
+    ep = policy._episodes(batch)
+    hidden = batch[schema.HIDDEN_STATE].reshape(-1, 3)
+    policy.eval()
+    z_T = policy.model.last(policy.model.encode(ep.explore_obs, ep.explore_act), ep.explore_lengths)  # (B, 8)
+    head = policy.model.oracle_head
+    want = ((head(z_T) - hidden) ** 2).sum(-1).mean()
+    torch.testing.assert_close(policy.model.losses(ep, hidden)["latent_mse"], want)
+    policy.train()
+    _, info = policy.forward(batch)
+    assert "latent_mse" in info
+    loss = policy.model.losses(ep, hidden)["latent_mse"]
+    loss.backward()
+    assert head.weight.grad is not None and float(head.weight.grad.abs().sum()) > 0
+    policy.save_pretrained(tmp_path / "ckpt")
+    loaded = Seq2SeqPolicy.from_pretrained(tmp_path / "ckpt")
+    torch.testing.assert_close(loaded.model.oracle_head.weight, head.weight)
+
+
 def test_wrench_reference_start_cancels_a_constant_sensor_bias(synthetic_root):
     """wrench_reference="start": the encoder sees the wrench relative to the exploration's first reading, so
     a constant offset of the sensor's zero changes no belief; the absolute reading does change them."""
@@ -423,7 +450,7 @@ def test_save_load_round_trip_gives_identical_actions(tmp_path, synthetic_root, 
             "Seq2SeqConfig.dim_model=30 is invalid: expected a multiple of n_heads=4",
         ),
         ({"min_std": 0.0}, "Seq2SeqConfig.min_std=0.0 is invalid: expected a float > 0"),
-        ({"oracle_weight": 1.0, "latent_dim": 8}, "Seq2SeqConfig.latent_dim=8 is invalid: expected 3"),
+        ({"oracle_weight": 1.0, "latent_dim": 2}, "Seq2SeqConfig.latent_dim=2 is invalid: expected >= 3"),
         ({"oracle_all_steps": True}, "Seq2SeqConfig.oracle_all_steps=True is invalid: expected false unless"),
         ({"wrench_reference": "mean"}, "Seq2SeqConfig.wrench_reference='mean' is invalid: expected one of"),
         (
@@ -551,7 +578,11 @@ def test_a_checkpoint_saved_without_the_sensor_zero_fields_is_read_as_it_was_sav
     has them keeps its values; a value set on purpose (not today's default) is not overwritten."""
     import json
 
-    from lerobot_seq2seq.configuration_seq2seq import LEGACY_DEFAULTS, restore_legacy_defaults
+    from lerobot_seq2seq.configuration_seq2seq import (
+        LEGACY_DEFAULTS,
+        RELEASE_DEFAULTS,
+        restore_legacy_defaults,
+    )
     from lerobot_seq2seq.modeling_seq2seq import Seq2SeqPolicy
 
     policy, _, _ = build(small_config(), synthetic_root)
@@ -560,24 +591,40 @@ def test_a_checkpoint_saved_without_the_sensor_zero_fields_is_read_as_it_was_sav
     saved = json.loads((ckpt / "config.json").read_text())
     assert {k: saved[k] for k in LEGACY_DEFAULTS} == {
         "wrench_reference": "start", "wrench_reference_frames": 5, "augment_wrench_noise": [0.3, 0.01],
-        "augment_wrench_scale": 0.15,
+        "augment_wrench_scale": 0.15, "encoder_features": ["pose_increment", "pose_from_start"],
+        "encoder_feature_floor": [5e-4, 3e-3],
     }  # fmt: skip
+    assert {k: saved[k] for k in LEGACY_DEFAULTS} == RELEASE_DEFAULTS["0.4.0"]
     now = Seq2SeqPolicy.from_pretrained(ckpt)
     assert (now.config.wrench_reference, now.config.wrench_reference_frames) == ("start", 5)
+    assert now.config.encoder_features == ["pose_increment", "pose_from_start"]
+    # a checkpoint of the paper's tokens (no geometry features: every release before 0.4.0)
+    paper_tokens = small_config(encoder_features=[], encoder_feature_floor=[1e-4, 1e-3])
+    legacy, _, _ = build(paper_tokens, synthetic_root)
+    ckpt = tmp_path / "legacy"
+    legacy.save_pretrained(ckpt)
+    saved = json.loads((ckpt / "config.json").read_text())
+    # saved by 0.3.0, before the features existed: read without them, its weights load as they are
+    v030 = {k: v for k, v in saved.items() if not k.startswith("encoder_feature")}
+    (ckpt / "config.json").write_text(json.dumps(v030))
+    loaded030 = Seq2SeqPolicy.from_pretrained(ckpt)
+    assert loaded030.config.encoder_features == [] and loaded030.config.encoder_feature_floor == [1e-4, 1e-3]
+    assert not any("feature_" in k for k in loaded030.state_dict())
+    obs, act = torch.randn(2, 6, 18), torch.zeros(2, 6, 6)
+    torch.testing.assert_close(loaded030.model.encode(obs, act), legacy.model.encode(obs, act))
     # saved by 0.2.0 before the scale option existed (an "(absolute wrench)" run: the reference saved)
-    v020 = {k: v for k, v in saved.items() if k != "augment_wrench_scale"} | {"wrench_reference": "absolute"}
+    v020 = {k: v for k, v in v030.items() if k != "augment_wrench_scale"} | {"wrench_reference": "absolute"}
     (ckpt / "config.json").write_text(json.dumps(v020))
     cfg020 = Seq2SeqPolicy.from_pretrained(ckpt).config
     assert cfg020.augment_wrench_scale == 0.0 and cfg020.wrench_reference == "absolute"
-    assert cfg020.augment_wrench_noise == [0.3, 0.01]
+    assert cfg020.augment_wrench_noise == [0.3, 0.01] and cfg020.encoder_features == []
     for k in LEGACY_DEFAULTS:
         del saved[k]
     (ckpt / "config.json").write_text(json.dumps(saved))
     old = Seq2SeqPolicy.from_pretrained(ckpt)
     assert old.config.wrench_reference == "absolute" and old.config.wrench_reference_frames == 1
     assert old.config.augment_wrench_noise == [0.0, 0.0] and old.config.augment_wrench_scale == 0.0
-    # the same weights, read the old way: the beliefs differ from the new default's under a bias
-    obs, act = torch.randn(2, 6, 18), torch.zeros(2, 6, 6)
+    # read the old way: the beliefs change under a bias, the new default's do not
     offset = torch.zeros(18)
     offset[:6] = 1.0
     assert not torch.allclose(old.model.encode(obs, act), old.model.encode(obs + offset, act), atol=1e-4)
@@ -585,6 +632,7 @@ def test_a_checkpoint_saved_without_the_sensor_zero_fields_is_read_as_it_was_sav
     # set on purpose (e.g. --policy.wrench_reference_frames=3 when fine-tuning): kept
     cfg = Seq2SeqConfig(device="cpu", wrench_reference_frames=3)
     assert restore_legacy_defaults(cfg, set()) == [
-        "wrench_reference", "augment_wrench_noise", "augment_wrench_scale",
+        "wrench_reference", "augment_wrench_noise", "augment_wrench_scale", "encoder_features",
+        "encoder_feature_floor",
     ]  # fmt: skip
     assert cfg.wrench_reference_frames == 3 and cfg.wrench_reference == "absolute"
