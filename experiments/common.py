@@ -69,7 +69,7 @@ V020 = pinned("0.2.0")  # the wrench from a 5-reading start, noise augmentation,
 V030 = pinned("0.3.0")  # + a per-sample wrench scale in training, no geometry features
 # the encoder features with their first floor (0.1 mm, 1 mrad), as the lever rows were measured
 FEATURES = pinned("0.3.0", encoder_features=["pose_increment", "pose_from_start"])
-PAPER = (*ABSOLUTE, "--policy.decoder_input_noise=0.0")  # the paper's configuration (README, "Departures")
+PAPER = (*ABSOLUTE, "--policy.decoder_input_noise=0.0")  # the paper's configuration (modeling_seq2seq)
 
 VARIANTS: dict[str, Variant] = {
     v.name: v
