@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any, ClassVar
 
 from huggingface_hub import ModelCard, ModelCardData, is_offline_mode
 from huggingface_hub.errors import OfflineModeIsEnabled
+from lerobot.distributed import is_main_process
 
 from dataset_tools import schema
 
@@ -556,9 +557,12 @@ class ModelCardMixin(_PolicyBase):
         facts = self.card_facts(config, training=TrainingFacts.from_folder(save_directory))
         return save_card(render_card(facts, self._card_evaluations()), save_directory)
 
-    def _save_pretrained(self, save_directory: Path, state_dict: Any = None) -> None:
-        super()._save_pretrained(save_directory, state_dict=state_dict)
-        self.write_model_card(save_directory)
+    def _save_pretrained(self, save_directory: Path) -> None:
+        # LeRobot 0.7 calls save_pretrained on every process of a distributed run (its own save writes on
+        # the main process only): the card too.
+        super()._save_pretrained(save_directory)
+        if is_main_process():
+            self.write_model_card(save_directory)
 
     def generate_model_card(
         self,

@@ -30,6 +30,7 @@ import torch
 import torch.distributed as dist
 import torch.nn.functional as F
 from huggingface_hub import save_torch_state_dict
+from lerobot.distributed import is_main_process
 from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor, nn
 
@@ -447,7 +448,9 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
 
     def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
         """LeRobot's save, with the bank compacted to `exploration_bank()` (config and weights alike), and
-        the model card."""
+        the model card. Every process of a distributed run calls it (LeRobot 0.7); the main one writes."""
+        if not is_main_process():
+            return
         bank_actions, bank_lengths, bank_start = self.exploration_bank()
         config = copy.copy(self.config)
         config.exploration_bank_size = len(bank_lengths)

@@ -1,9 +1,10 @@
 """MuJoCo Franka Panda tasks for tactile (wrench-only) imitation learning.
 
 Importing this package registers every task of the registry (`sim_envs.tasks`) with gymnasium, each with a
-Box(18,) observation id and a LeRobot twin with a Dict observation {"agent_pos": (18,)}:
-- `door_open`: `Seq2Seq/DoorOpen-v0`, `Seq2Seq/DoorOpenLeRobot-v0` (sim_envs.tasks.door_open.DoorOpenEnv);
-- `snap_on`: `Seq2Seq/SnapOn-v0`, `Seq2Seq/SnapOnLeRobot-v0` (sim_envs.tasks.snap_on.SnapOnEnv).
+Box(18,) observation id and a LeRobot twin with a Dict observation {"agent_pos": (18,)} (with
+obs_type="pixels_agent_pos" also {"pixels": (H, W, 3)}, as LeRobot makes it):
+- `door_open`: `Seq2Seq/DoorOpen-v0`, `sim_envs/DoorOpenLeRobot-v0` (sim_envs.tasks.door_open.DoorOpenEnv);
+- `snap_on`: `Seq2Seq/SnapOn-v0`, `sim_envs/SnapOnLeRobot-v0` (sim_envs.tasks.snap_on.SnapOnEnv).
 """
 
 from __future__ import annotations

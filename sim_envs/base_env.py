@@ -44,7 +44,9 @@ ACTION_LOW: Final = -ACTION_HIGH
 
 OBS_DIM: Final = 18
 ACTION_DIM: Final = 6
-OBS_TYPES: Final = ("state", "lerobot")
+# "state": Box(18,); "lerobot": Dict(agent_pos); "pixels_agent_pos": Dict(agent_pos, pixels), the frame the
+# env renders (LeRobot 0.7's lerobot-eval writes its videos from the observation's pixels, not render()).
+OBS_TYPES: Final = ("state", "lerobot", "pixels_agent_pos")
 REWARD_TYPES: Final = ("sparse", "dense")
 # Observation bounds (generous physical limits; the wrench saturates far below them in normal use).
 OBS_HIGH: Final = np.array([1000.0] * 6 + [3.0] * 3 + [np.pi] * 3 + [20.0] * 3 + [50.0] * 3, dtype=np.float32)
@@ -100,6 +102,11 @@ class ImpedanceEnv(gym.Env[Any, np.ndarray], abc.ABC):
             )
         if max_episode_steps < 1:
             raise ValueError(f"max_episode_steps={max_episode_steps}, expected >= 1")
+        if obs_type == "pixels_agent_pos" and render_mode != "rgb_array":
+            raise ValueError(
+                f"obs_type='pixels_agent_pos' renders a frame into every observation: it needs "
+                f"render_mode='rgb_array', got render_mode={render_mode!r}"
+            )
         self.obs_type = obs_type
         self.reward_type = reward_type
         self.render_mode = render_mode
@@ -135,9 +142,12 @@ class ImpedanceEnv(gym.Env[Any, np.ndarray], abc.ABC):
 
         self.action_space = spaces.Box(ACTION_LOW, ACTION_HIGH, shape=(ACTION_DIM,), dtype=np.float32)
         state_box = spaces.Box(-OBS_HIGH, OBS_HIGH, shape=(OBS_DIM,), dtype=np.float32)
-        self.observation_space: spaces.Space[Any] = (
-            state_box if obs_type == "state" else spaces.Dict({"agent_pos": state_box})
-        )
+        self.observation_space: spaces.Space[Any] = state_box
+        if obs_type == "lerobot":
+            self.observation_space = spaces.Dict({"agent_pos": state_box})
+        elif obs_type == "pixels_agent_pos":
+            pixels = spaces.Box(0, 255, shape=(render_height, render_width, 3), dtype=np.uint8)
+            self.observation_space = spaces.Dict({"agent_pos": state_box, "pixels": pixels})
         self._target = np.zeros(6)  # (6,) target pose: position (m) + rotation vector wrt R_ref (rad)
         self._hidden: np.ndarray = np.zeros(3, dtype=np.float32)
         self._last_action: np.ndarray = np.zeros(ACTION_DIM, dtype=np.float32)
@@ -389,7 +399,11 @@ class ImpedanceEnv(gym.Env[Any, np.ndarray], abc.ABC):
         return p.observe(clean, self._elapsed * self.control_dt)
 
     def _format_obs(self, obs: np.ndarray) -> Any:
-        return obs.copy() if self.obs_type == "state" else {"agent_pos": obs.copy()}
+        if self.obs_type == "state":
+            return obs.copy()
+        if self.obs_type == "lerobot":
+            return {"agent_pos": obs.copy()}
+        return {"agent_pos": obs.copy(), "pixels": self.render()}
 
     def _info(self) -> dict[str, Any]:
         info = self._task_info()

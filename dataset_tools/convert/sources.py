@@ -156,7 +156,8 @@ class TableSource(EpisodeSource):
                 "a complete last row",
                 self.truncated_row,
             )
-        if col.dtype == object:
+        # text cells: object in pandas 2, the string dtype in pandas 3 (read_csv(dtype=str), parquet strings)
+        if col.dtype == object or isinstance(col.dtype, pd.StringDtype):
             out = np.empty(len(col))
             for r, v in enumerate(col.to_numpy()):
                 s = str(v).strip()

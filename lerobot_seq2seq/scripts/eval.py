@@ -6,15 +6,16 @@
 
 (`python -m lerobot_seq2seq.scripts.eval ...` before `pip install -e .`.)
 
-Any task of the registry (`sim_envs.tasks`: `--env door_open`, `--env snap_on`, ...). Its vector envs are made
-from the task's LeRobot `EnvConfig`, as lerobot-eval makes them (`EnvConfig.create_envs`: sync, or `--async`,
-same-step autoreset); episodes run in waves of `--n-envs` envs: every env of a wave is reset with its own
-seed, the wave steps until all its envs are done, envs that finished are masked out (their later steps are
-ignored, as in lerobot-eval's rollout; an env's last step is read from `final_info`), then the next wave
-starts with `policy.reset()`. Episode j (0-based) has seed `EVAL_SEED_BASE + seed + j`; a wave is always full,
-as in lerobot-eval, and the extra episodes of the last wave are dropped. `lerobot-eval --seed=<EVAL_SEED_BASE
-+ seed> --eval.batch_size=<n-envs>` therefore runs the very same episodes, and the per-episode seeds are in
-both reports.
+Any task of the registry (`sim_envs.tasks`: `--env door_open`, `--env snap_on`, ...). Its vector envs are
+Gymnasium's (sync, or `--async`, same-step autoreset) of the env lerobot-eval makes: the gym id and kwargs of
+the task's LeRobot `EnvConfig.sim_settings()`, with state-only observations (no frame is rendered) and the
+env's whole `info` (LeRobot 0.7's own vector env passes on success only); episodes run in waves of `--n-envs`
+envs: every env of a wave is reset with its own seed, the wave steps until all its envs are done, envs that
+finished are masked out (their later steps are ignored, as in lerobot-eval's rollout; an env's last step is
+read from `final_info`), then the next wave starts with `policy.reset()`. Episode j (0-based) has seed
+`EVAL_SEED_BASE + seed + j`; a wave is always full, as in lerobot-eval, and the extra episodes of the last
+wave are dropped. `lerobot-eval --seed=<EVAL_SEED_BASE + seed> --eval.batch_size=<n-envs>` therefore runs the
+very same episodes, and the per-episode seeds are in both reports.
 
 Held-out seeds: `record --seed s` uses seeds s, s+1, ... (far below `schema.EVAL_SEED_BASE` = 1,000,000)
 and evaluation uses EVAL_SEED_BASE + seed + j with seed >= 0, so the two ranges cannot meet. On top of the
@@ -47,6 +48,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from datetime import datetime
+from functools import partial
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -207,10 +209,14 @@ class LeRobotPolicy:
         self.name = f"{cfg.type}:{path}"
 
     def reset(self, seeds: Sequence[int], obs: np.ndarray, infos: list[dict[str, Any]]) -> None:
+        # As lerobot-eval's rollout: the processors too (a step may latch per-episode state).
         self.policy.reset()
+        self.pre.reset()
+        self.post.reset()
 
     def act(self, obs: np.ndarray, infos: list[dict[str, Any]]) -> np.ndarray:
         import torch
+        from lerobot.processor import policy_output_to_transition, transition_to_policy_action
 
         batch = {
             schema.OBS_STATE: torch.from_numpy(np.asarray(obs, dtype=np.float32)),  # (B, 18)
@@ -218,7 +224,9 @@ class LeRobotPolicy:
         }
         batch = self.pre(batch)
         with torch.inference_mode():
-            action = self.policy.select_action(batch)  # (B, 6)
+            # A bare action or a PolicyOutput (LeRobot 0.7): the action (B, 6) either way.
+            output = self.policy.select_action(batch)
+            action = transition_to_policy_action(policy_output_to_transition(output))
         action = self.post(action)
         return np.asarray(action.to("cpu").numpy(), dtype=np.float32)  # (B, 6)
 
@@ -319,7 +327,7 @@ def _split_info(info: dict[str, Any], n: int) -> list[dict[str, Any]]:
             out[i][k] = v[i]
     final, mask = info.get("final_info"), info.get("_final_info")
     if final is not None and mask is not None:
-        for i in np.flatnonzero(np.asarray(mask)):
+        for i in np.flatnonzero(np.asarray(mask)).tolist():
             out[i] = {k: v[i] for k, v in final.items() if not k.startswith("_")}
     return out
 
@@ -353,13 +361,25 @@ def make_env_config(env_name: str, randomize: str = "off") -> Any:
 
 
 def make_vector_env(env_name: str, n_envs: int, use_async: bool = False, randomize: str = "off") -> Any:
-    """n_envs copies of the task's env, made from its LeRobot EnvConfig as lerobot-eval makes them
-    (Dict observations {"agent_pos": (18,)}, same-step autoreset)."""
+    """n_envs copies of the env lerobot-eval makes for the task (the gym id and kwargs of its EnvConfig's
+    `sim_settings()`), with Dict observations {"agent_pos": (18,)} and no frame rendered, in a Gymnasium
+    vector env with same-step autoreset (async: one forkserver process per env)."""
+    import gymnasium as gym
+
+    from sim_envs.tasks import make_registered_env
+
     if n_envs < 1:
         raise EvalError(f"--n-envs {n_envs}, expected >= 1")
-    env_cfg = make_env_config(env_name, randomize)
-    envs = env_cfg.create_envs(n_envs=n_envs, use_async_envs=use_async)
-    return next(iter(next(iter(envs.values())).values()))
+    gym_settings = make_env_config(env_name, randomize).sim_settings()["kwargs"]
+    kwargs = {**gym_settings["gym_kwargs"], "obs_type": "lerobot"}  # the same episodes, without the frames
+    make = partial(
+        make_registered_env, gym_settings["gym_id"], disable_env_checker=gym_settings["disable_env_checker"],
+        **kwargs,
+    )  # fmt: skip
+    autoreset = gym.vector.AutoresetMode.SAME_STEP
+    if use_async and n_envs > 1:
+        return gym.vector.AsyncVectorEnv([make] * n_envs, autoreset_mode=autoreset, context="forkserver")
+    return gym.vector.SyncVectorEnv([make] * n_envs, autoreset_mode=autoreset)
 
 
 def _states(obs: Any) -> np.ndarray:
@@ -419,7 +439,7 @@ def run_episodes(
                 obs = _states(obs)
                 infos = _split_info(info, B)
                 now = time.perf_counter() - t0
-                for i in np.flatnonzero(~done):
+                for i in np.flatnonzero(~done).tolist():
                     steps[i] += 1
                     forces[i].append(float(infos[i]["contact_force"]))
                     for m in metrics:

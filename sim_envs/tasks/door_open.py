@@ -62,8 +62,9 @@ class DoorOpenEnv(ImpedanceEnv):
     Rates: physics 500 Hz (dt 0.002 s, implicitfast); control/policy 10 Hz (50 substeps). Episode: at most
     `max_episode_steps` = 100 control steps (10 s); terminated on success or simulation blow-up.
 
-    Observation (obs_type="state": Box(18,) float32; obs_type="lerobot": Dict(agent_pos=Box(18,))), layout
-    of dataset_tools/schema.py:
+    Observation (obs_type="state": Box(18,) float32; obs_type="lerobot": Dict(agent_pos=Box(18,));
+    obs_type="pixels_agent_pos": also pixels=Box(render_height, render_width, 3) uint8, the rendered frame),
+    layout of dataset_tools/schema.py:
 
     | idx   | meaning                                                        | bounds  | unit  |
     |-------|----------------------------------------------------------------|---------|-------|
@@ -180,7 +181,7 @@ TASK: Final = TaskSpec(
     name="door_open",
     env_entry_point="sim_envs.tasks.door_open:DoorOpenEnv",
     gym_id="Seq2Seq/DoorOpen-v0",
-    lerobot_gym_id="Seq2Seq/DoorOpenLeRobot-v0",
+    lerobot_gym_id="sim_envs/DoorOpenLeRobot-v0",
     task=DoorOpenEnv.task,
     hidden_names=("cabin_x", "cabin_y", "cabin_yaw"),
     hidden_units=("m", "m", "rad"),

@@ -22,7 +22,7 @@ from typing import Any, Final, Literal
 import gymnasium as gym
 
 REDUCTIONS: Final = ("final", "max", "min", "mean", "any")
-OBS_TYPES: Final = ("state", "lerobot")
+OBS_TYPES: Final = ("state", "lerobot", "pixels_agent_pos")
 
 
 @dataclass(frozen=True)
@@ -63,9 +63,13 @@ class Metric:
 class TaskSpec:
     """One task, as every tool sees it.
 
-    name: the `--env` / `--env.type` name. env_entry_point: "module:Class" of the env. task: the language task
-    string (datasets, lerobot-eval). hidden_names / hidden_units: the hidden state e's components;
-    hidden_low / hidden_high: the bounds of its reset distribution.
+    name: the `--env` / `--env.type` name. env_entry_point: "module:Class" of the env. gym_id: the Box
+    observation id; lerobot_gym_id: the Dict twin LeRobot makes. LeRobot 0.7 builds an env whose id is not
+    registered yet (as in its worker processes, `--eval.use_async_envs=true`) by importing the id's
+    namespace, so the built-in tasks' twins live in the namespace `sim_envs` (`sim_envs/DoorOpenLeRobot-v0`),
+    whose import registers them; a task registered at run time (a test's) runs in-process only. task: the
+    language task string (datasets, lerobot-eval). hidden_names / hidden_units: the hidden state e's
+    components; hidden_low / hidden_high: the bounds of its reset distribution.
     exploration, skill, blind_skill: "module:attribute" of callables returning an `Expert` (blind_skill: the
     skill planned at the nominal pose, the floor a policy that ignores touch gets). metrics: what reports
     read from `info`. scene_bodies: the bodies of the task's objects the replay draws (their geoms are read
@@ -112,14 +116,15 @@ class TaskSpec:
             raise ValueError(f"TaskSpec {self.name!r}: " + "; ".join(problems))
 
     def gym_id_for(self, obs_type: str = "state") -> str:
-        """The Box-observation id ("state") or the LeRobot dict twin ("lerobot")."""
+        """The Box-observation id ("state") or the LeRobot dict twin ("lerobot", "pixels_agent_pos": the
+        same id, made with that obs_type)."""
         if obs_type not in OBS_TYPES:
             raise ValueError(f"obs_type={obs_type!r}, expected one of {OBS_TYPES}")
         return self.gym_id if obs_type == "state" else self.lerobot_gym_id
 
     def make_env(self, obs_type: str = "state", **kwargs: Any) -> gym.Env:
         """gymnasium.make of the task's env (kwargs: render_mode, max_episode_steps, ...)."""
-        return gym.make(self.gym_id_for(obs_type), **kwargs)
+        return gym.make(self.gym_id_for(obs_type), **{"obs_type": obs_type, **kwargs})
 
     def make_exploration(self) -> Any:
         return resolve(self.exploration)()
@@ -206,3 +211,9 @@ def task_of_env(env: Any) -> TaskSpec:
         f"{cls.__name__} is no registered task's env (tasks: {', '.join(_TASKS) or 'none'}): register a "
         "TaskSpec for it (sim_envs.tasks.register_task)"
     )
+
+
+def make_registered_env(gym_id: str, **kwargs: Any) -> gym.Env:
+    """`gymnasium.make(gym_id, **kwargs)` from a module of this package: a worker process that unpickles it
+    (an AsyncVectorEnv's) imports `sim_envs`, which registers the built-in tasks' ids before the make."""
+    return gym.make(gym_id, **kwargs)

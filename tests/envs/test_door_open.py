@@ -50,6 +50,25 @@ def test_lerobot_obs_type_is_dict() -> None:
     env.close()
 
 
+def test_pixels_agent_pos_adds_the_frame_and_keeps_the_episode() -> None:
+    """The observation LeRobot 0.7's lerobot-eval gets (its videos come from `pixels`): the rendered frame
+    beside the same state, step for step, as the state-only twin."""
+    spec = sim_envs.get_task("door_open")
+    seen = spec.make_env("pixels_agent_pos", render_mode="rgb_array", render_width=40, render_height=30)
+    blind = spec.make_env("lerobot")
+    assert seen.observation_space["pixels"].shape == (30, 40, 3)
+    (obs, _), (ref, _) = seen.reset(seed=5), blind.reset(seed=5)
+    rng = np.random.default_rng(5)
+    for _ in range(3):
+        assert set(obs) == {"agent_pos", "pixels"} and seen.observation_space.contains(obs)
+        assert obs["pixels"].std() > 1  # a rendered scene, not a blank frame
+        np.testing.assert_array_equal(obs["agent_pos"], ref["agent_pos"])
+        action = rng.uniform(-1, 1, 6) * ACTION_HIGH
+        obs, ref = seen.step(action)[0], blind.step(action)[0]
+    seen.close()
+    blind.close()
+
+
 def _rollout(env: DoorOpenEnv, seed: int, n: int) -> np.ndarray:
     obs, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
@@ -231,10 +250,11 @@ def test_episode_is_truncated_at_limit() -> None:
 
 
 def test_bad_config_raises() -> None:
-    with pytest.raises(
-        ValueError, match=re.escape("obs_type='pixels', expected one of ('state', 'lerobot')")
-    ):
+    expected = "obs_type='pixels', expected one of ('state', 'lerobot', 'pixels_agent_pos')"
+    with pytest.raises(ValueError, match=re.escape(expected)):
         DoorOpenEnv(obs_type="pixels")
+    with pytest.raises(ValueError, match=re.escape("it needs render_mode='rgb_array', got render_mode=None")):
+        DoorOpenEnv(obs_type="pixels_agent_pos")
     with pytest.raises(ValueError, match="impedance gains must be finite and >= 0"):
         ImpedanceGains(stiffness_pos=-1.0)
 

@@ -69,7 +69,7 @@ def mount(env: LatchProbeEnv, seed: int, skill: Any = None) -> tuple[list[dict[s
 
 def test_registered_ids_and_check_env() -> None:
     spec = sim_envs.get_task("snap_on")
-    assert (spec.gym_id, spec.lerobot_gym_id) == ("Seq2Seq/SnapOn-v0", "Seq2Seq/SnapOnLeRobot-v0")
+    assert (spec.gym_id, spec.lerobot_gym_id) == ("Seq2Seq/SnapOn-v0", "sim_envs/SnapOnLeRobot-v0")
     env = spec.make_env(render_mode="rgb_array")
     check_env(env.unwrapped, skip_render_check=False)
     env.reset(seed=0)

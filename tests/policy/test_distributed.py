@@ -1,5 +1,6 @@
 """The exploration bank with several training processes (accelerate / torch.distributed): the checkpoint,
-saved by process 0 alone, carries the training episodes of every process."""
+written by process 0 alone, carries the training episodes of every process. As in lerobot-train (LeRobot 0.7),
+every process calls save_pretrained; the others write nothing (here: into a folder of their own)."""
 
 from __future__ import annotations
 
@@ -26,8 +27,7 @@ def _train_one_step(rank: int, world: int, init_file: str, root: str, out: str) 
         frames = [LENGTH * ep + t for ep in EPISODES_OF_RANK[rank] for t in (0, 7)]
         policy.train()
         policy.forward(pre(batch_of(ds, frames)))
-        if rank == 0:  # as lerobot-train: the main process alone saves
-            policy.save_pretrained(out)
+        policy.save_pretrained(out if rank == 0 else f"{out}_rank{rank}")
         dist.barrier()
     finally:
         dist.destroy_process_group()
@@ -41,6 +41,7 @@ def test_every_process_episodes_reach_the_saved_bank(tmp_path, distinct_root):
         nprocs=2,
         join=True,
     )
+    assert not any(Path(f"{out}_rank1").iterdir()), "a process other than the main one wrote files"
     full, _, _ = build(small_config(), distinct_root)
     loaded = Seq2SeqPolicy.from_pretrained(out)
     expected = sorted(EPISODES_OF_RANK[0] + EPISODES_OF_RANK[1])

@@ -30,7 +30,7 @@ def _train(
     cmd = [
         *(launcher or []), LEROBOT_TRAIN, "--dataset.repo_id=local/synthetic", f"--dataset.root={root}",
         f"--policy.type={policy_type}", "--policy.device=cpu", "--policy.push_to_hub=false", *args,
-        "--log_freq=2", "--num_workers=0", f"--output_dir={out}", "--wandb.enable=false",
+        "--log_freq=2", "--num_workers=0", f"--output_dir={out}", "--trackio.enable=false",
     ]  # fmt: skip
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": "1"}
     res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)

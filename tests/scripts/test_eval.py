@@ -42,10 +42,13 @@ PLAN_STEPS = 100
 @PreTrainedConfig.register_subclass("eval_test_replay")
 @dataclass
 class EvalReplayConfig(PreTrainedConfig):
-    """Episode j (the j-th env over the waves, wave = number of reset() calls) replays plans[j]."""
+    """Episode j (the j-th env over the waves, wave = number of reset() calls) replays plans[j]; with
+    hold_above_force > 0, an episode whose first observed force |f| (N) exceeds it holds still instead (the
+    observation decides: a sensor randomization changes outcomes)."""
 
     n_plans: int = 1
     wave_size: int = 1
+    hold_above_force: float = 0.0
     normalization_mapping: dict[str, NormalizationMode] = field(default_factory=dict)
 
     @property
@@ -81,6 +84,7 @@ class EvalReplayPolicy(PreTrainedPolicy):
         self.register_buffer("plans", torch.zeros(config.n_plans, PLAN_STEPS, schema.ACTION_DIM))
         self.dummy = torch.nn.Parameter(torch.zeros(1))
         self.wave, self.t = -1, 0
+        self.hold = torch.zeros(config.wave_size, dtype=torch.bool)
 
     def get_optim_params(self) -> Any:
         return self.parameters()
@@ -99,8 +103,12 @@ class EvalReplayPolicy(PreTrainedPolicy):
         assert self.config.wave_size == B, (B, self.config.wave_size)
         j = torch.arange(B) + self.wave * B  # (B,) episode indices of this wave
         t = min(self.t, PLAN_STEPS - 1)
+        if self.t == 0 and self.config.hold_above_force > 0:
+            force = batch[schema.OBS_STATE][:, :3].norm(dim=1)  # (B,) N, the first observation's
+            self.hold = force > self.config.hold_above_force
         self.t += 1
-        return self.plans[j.clamp(max=self.config.n_plans - 1), t]  # (B, A)
+        actions = self.plans[j.clamp(max=self.config.n_plans - 1), t]  # (B, A)
+        return actions * (~self.hold).unsqueeze(1)  # (B, A)
 
 
 # ── fixtures ─────────────────────────────────────────────────────────────────────────────────────────────
@@ -125,6 +133,7 @@ def _plain(cfg: PreTrainedConfig) -> Any:
 
 EVAL_SEED = 3  # --seed of the agreement tests: episodes use EVAL_SEED_BASE + 3 + j
 N_AGREE, WAVE = 4, 2
+FRAME = (24, 32)  # (H, W) of the stubbed frames lerobot-eval writes its videos from
 
 
 @pytest.fixture(scope="module")
@@ -188,7 +197,9 @@ def seq2seq_ckpt(tmp_path_factory: pytest.TempPathFactory, recorded_root: Path) 
     return out
 
 
-def _lerobot_eval(cmd: list[str], ckpt: Path, out: Path) -> list[bool]:
+def _lerobot_eval(
+    cmd: list[str], ckpt: Path, out: Path, extra: tuple[str, ...] = (), async_envs: bool = False
+) -> list[bool]:
     args = [
         f"--policy.path={ckpt}",
         "--env.type=door_open",
@@ -197,9 +208,12 @@ def _lerobot_eval(cmd: list[str], ckpt: Path, out: Path) -> list[bool]:
         "--policy.device=cpu",
         f"--seed={schema.EVAL_SEED_BASE + EVAL_SEED}",
         f"--output_dir={out}",
-        # Sync: with lerobot-eval's default async envs, DoorOpenEnv (no `task`/`task_description`
-        # attribute) kills the workers at lerobot's env.call("task_description").
-        "--eval.use_async_envs=false",
+        # lerobot-eval's default is async envs (worker processes, which import the gym id's namespace)
+        f"--eval.use_async_envs={str(async_envs).lower()}",
+        # the frames of lerobot-eval's videos: the stub's size (see _launcher)
+        f"--env.render_width={FRAME[1]}",
+        f"--env.render_height={FRAME[0]}",
+        *extra,
     ]
     r = subprocess.run(cmd + args, cwd=REPO, env=ENV, capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
@@ -215,7 +229,7 @@ def _launcher(import_test_policy: bool) -> list[str]:
     lines = [
         "import numpy as np",
         "import sim_envs.base_env as b",
-        "b.ImpedanceEnv.render = lambda self: np.zeros((24, 32, 3), np.uint8)",
+        f"b.ImpedanceEnv.render = lambda self: np.full({(*FRAME, 3)}, 128, np.uint8)",
         *(["import tests.scripts.test_eval"] if import_test_policy else []),
         "from lerobot.scripts.lerobot_eval import main",
         "main()",
@@ -362,8 +376,34 @@ def test_lerobot_eval_agreement_replay_policy(tmp_path: Path, replay_ckpt: tuple
         ours["seeds"]["lerobot_eval_equivalent"] == f"--seed={schema.EVAL_SEED_BASE + EVAL_SEED} "
         f"--eval.batch_size={WAVE}"
     )
-    theirs = _lerobot_eval(_launcher(import_test_policy=True), ckpt, tmp_path / "lerobot")
+    theirs = _lerobot_eval(_launcher(import_test_policy=True), ckpt, tmp_path / "lerobot", async_envs=True)
     assert theirs == expected
+
+
+@pytest.mark.slow
+def test_lerobot_eval_agreement_randomized(tmp_path: Path, replay_ckpt: tuple[Path, list]) -> None:
+    """`--env.randomize` reaches lerobot-eval's envs as `--randomize` reaches seq2seq-eval's: with a
+    replay that holds still where the first observed force is large, the sensor bias changes the outcomes
+    (so neither side can have dropped it) and both harnesses give the same ones per seed."""
+    ckpt, clean = replay_ckpt
+    cfg = EvalReplayConfig.from_pretrained(ckpt)
+    cfg.hold_above_force = 2.0  # N; clean, the first force is 0
+    closed_loop = tmp_path / "closed_loop"
+    policy = EvalReplayPolicy.from_pretrained(ckpt, config=cfg)
+    policy.save_pretrained(closed_loop)
+    _save_processors(cfg, closed_loop)
+    ours = ev.evaluate(
+        ev.EvalConfig(
+            policy_path=str(closed_loop), episodes=N_AGREE, seed=EVAL_SEED, n_envs=WAVE, randomize="bias",
+            output_dir=str(tmp_path / "ours"), progress=False,
+        )
+    )  # fmt: skip
+    outcomes = [r["success"] for r in ours["episodes"]]
+    assert outcomes != clean and any(outcomes), f"fixture: bias should fail some seeds, got {outcomes}"
+    theirs = _lerobot_eval(
+        _launcher(import_test_policy=True), closed_loop, tmp_path / "lerobot", ("--env.randomize=bias",)
+    )
+    assert theirs == outcomes
 
 
 @pytest.mark.slow
