@@ -23,7 +23,7 @@ import copy
 import json
 import logging
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
@@ -250,6 +250,9 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
     """
 
     config_class = Seq2SeqConfig
+    # No action queue for LeRobot's drop_queued_actions() (0.7): the plan is made once from the exploration
+    # and executed; dropping it would need a new exploration, which is reset()'s job.
+    _action_queue_attrs: ClassVar[tuple[str, ...]] = ()
     name = "seq2seq"
     card_fields = (
         "backbone", "latent_dim", "dim_model", "n_heads", "n_encoder_layers", "n_decoder_layers",

@@ -364,15 +364,30 @@ def test_overfits_a_hidden_offset_task(backbone, steps, synthetic_root, syntheti
     assert torch.equal(executed, lengths)  # the chunk stops where the plan does
 
 
-def _rollout(policy, pre, episodes, n_steps):
-    """Feed the recorded observations of `episodes` step by step (an env stand-in)."""
+def _rollout(policy, pre, episodes, n_steps, drop_queued: bool = False):
+    """Feed the recorded observations of `episodes` step by step (an env stand-in); `drop_queued`: call
+    LeRobot's drop_queued_actions() before every step, as its inference engines do on a new instruction."""
     policy.reset()
     actions = []
     for t in range(n_steps):
         obs = torch.stack([torch.from_numpy(ep["states"][min(t, len(ep["states"]) - 1)]) for ep in episodes])
         batch = pre({schema.OBS_STATE: obs})
+        if drop_queued:
+            policy.drop_queued_actions()
         actions.append(policy.select_action(batch))
     return torch.stack(actions, dim=1)  # (B, n_steps, 6)
+
+
+def test_drop_queued_actions_keeps_the_exploration_and_the_plan(synthetic_root, synthetic_episodes):
+    """The plan is made once from the episode's exploration and then executed (no language to re-condition
+    on): the policy declares no action queue, so LeRobot's drop_queued_actions() leaves the episode alone."""
+    policy, pre, _ = build(small_config(bank_seed=3), synthetic_root)
+    policy.eval()
+    assert type(policy)._action_queue_attrs == ()
+    plain = _rollout(policy, pre, synthetic_episodes[:2], T_MAX + M_MAX)
+    assert policy.planned_viapoints is not None and policy.count_queued_actions() == 0
+    dropped = _rollout(policy, pre, synthetic_episodes[:2], T_MAX + M_MAX, drop_queued=True)
+    assert torch.equal(plain, dropped)
 
 
 def test_select_action_explores_then_executes_a_plan_per_env(synthetic_root, synthetic_episodes):
