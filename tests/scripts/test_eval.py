@@ -29,6 +29,7 @@ from torch import Tensor
 import lerobot_policy_seq2seq  # noqa: F401  registers policies and envs
 from dataset_tools import schema
 from lerobot_seq2seq.scripts import eval as ev
+from tests.scripts.conftest import save_processors
 
 REPO = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "HF_HUB_OFFLINE": "1", "MUJOCO_GL": os.environ.get("MUJOCO_GL", "egl")}
@@ -114,23 +115,6 @@ class EvalReplayPolicy(PreTrainedPolicy):
 # ── fixtures ─────────────────────────────────────────────────────────────────────────────────────────────
 
 
-def _save_processors(cfg: PreTrainedConfig, out: Path, stats: Any = None) -> None:
-    from lerobot.policies.factory import make_pre_post_processors
-
-    pre, post = make_pre_post_processors(cfg, dataset_stats=stats) if stats is not None else _plain(cfg)
-    pre.save_pretrained(out)
-    post.save_pretrained(out)
-
-
-def _plain(cfg: PreTrainedConfig) -> Any:
-    from lerobot.processor.factory import make_default_policy_processor_steps, make_policy_processor_pipelines
-
-    s = make_default_policy_processor_steps(cfg, None)
-    return make_policy_processor_pipelines(
-        input_steps=[s.rename_observations, s.add_batch_dim, s.to_device], output_steps=[s.to_cpu]
-    )
-
-
 EVAL_SEED = 3  # --seed of the agreement tests: episodes use EVAL_SEED_BASE + 3 + j
 N_AGREE, WAVE = 4, 2
 FRAME = (24, 32)  # (H, W) of the stubbed frames lerobot-eval writes its videos from
@@ -165,36 +149,8 @@ def replay_ckpt(tmp_path_factory: pytest.TempPathFactory, expert_records: list[A
         expected.append(bool(rec.success))
     out = tmp_path_factory.mktemp("replay") / "pretrained_model"
     policy.save_pretrained(out)
-    _save_processors(cfg, out)
+    save_processors(cfg, out)
     return out, expected
-
-
-@pytest.fixture(scope="module")
-def recorded_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    from dataset_tools.record import record
-
-    return record("door_open", 3, tmp_path_factory.mktemp("data") / "door_open", seed=0, progress=False)
-
-
-@pytest.fixture(scope="module")
-def seq2seq_ckpt(tmp_path_factory: pytest.TempPathFactory, recorded_root: Path) -> Path:
-    """A small untrained Seq2Seq checkpoint built the LeRobot way from 3 expert demos (as lerobot-train
-    would save it, with a train_config.json naming its dataset)."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
-    from lerobot.policies.factory import make_policy
-
-    from lerobot_seq2seq import Seq2SeqConfig
-
-    cfg = Seq2SeqConfig(device="cpu", dim_model=32, dim_feedforward=64, dropout=0.0)
-    meta = LeRobotDatasetMetadata("local/door_open", root=recorded_root)
-    policy = make_policy(cfg, ds_meta=meta)
-    out = tmp_path_factory.mktemp("s2s") / "pretrained_model"
-    policy.save_pretrained(out)
-    _save_processors(cfg, out, meta.stats)
-    (out / "train_config.json").write_text(
-        json.dumps({"dataset": {"repo_id": "local/door_open", "root": str(recorded_root)}})
-    )
-    return out
 
 
 def _lerobot_eval(
@@ -391,7 +347,7 @@ def test_lerobot_eval_agreement_randomized(tmp_path: Path, replay_ckpt: tuple[Pa
     closed_loop = tmp_path / "closed_loop"
     policy = EvalReplayPolicy.from_pretrained(ckpt, config=cfg)
     policy.save_pretrained(closed_loop)
-    _save_processors(cfg, closed_loop)
+    save_processors(cfg, closed_loop)
     ours = ev.evaluate(
         ev.EvalConfig(
             policy_path=str(closed_loop), episodes=N_AGREE, seed=EVAL_SEED, n_envs=WAVE, randomize="bias",
