@@ -1,8 +1,11 @@
 """`lerobot-train --policy.type=seq2seq|bc_lstm` runs unchanged and writes a loadable checkpoint; the bank
-honours --dataset.episodes, with one process and under `accelerate launch` with two."""
+honours --dataset.episodes, with one process and under `accelerate launch` with two; LeRobot 0.7's Trackio
+tracker records our training metrics offline."""
 
 from __future__ import annotations
 
+import json
+import math
 import os
 import shutil
 import subprocess
@@ -20,19 +23,26 @@ from tests.policy.conftest import M_MAX, T_MAX, build, small_config
 BIN = Path(sys.executable).parent
 LEROBOT_TRAIN = shutil.which("lerobot-train") or str(BIN / "lerobot-train")
 ACCELERATE = shutil.which("accelerate") or str(BIN / "accelerate")
+TRACKIO = shutil.which("trackio") or str(BIN / "trackio")
 SEQ2SEQ = [f"--policy.max_exploration_steps={T_MAX}", f"--policy.max_skill_steps={M_MAX}"]
 TRAINED_EPISODES = [1, 3, 5, 6]  # --dataset.episodes
 
 
 def _train(
-    root: Path, out: Path, policy_type: str, args: list[str], launcher: list[str] | None = None
+    root: Path,
+    out: Path,
+    policy_type: str,
+    args: list[str],
+    launcher: list[str] | None = None,
+    env_extra: dict[str, str] | None = None,
 ) -> Path:
+    tracking = [] if any(a.startswith("--trackio.") for a in args) else ["--trackio.enable=false"]
     cmd = [
         *(launcher or []), LEROBOT_TRAIN, "--dataset.repo_id=local/synthetic", f"--dataset.root={root}",
         f"--policy.type={policy_type}", "--policy.device=cpu", "--policy.push_to_hub=false", *args,
-        "--log_freq=2", "--num_workers=0", f"--output_dir={out}", "--trackio.enable=false",
+        "--log_freq=2", "--num_workers=0", f"--output_dir={out}", *tracking,
     ]  # fmt: skip
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": "1"}
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": "1", **(env_extra or {})}
     res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
     assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
     return out / "checkpoints" / "last" / "pretrained_model"
@@ -85,3 +95,31 @@ def test_accelerate_launch_two_processes_keeps_every_trained_episode(tmp_path, d
     policy = Seq2SeqPolicy.from_pretrained(ckpt)
     # 2 x 8 x 4 = 64 frames over both processes (32 each) from 4 episodes: see the test above
     assert _bank_episodes(policy, distinct_root) == TRAINED_EPISODES
+
+
+def test_trackio_records_our_training_metrics_offline(tmp_path, distinct_root):
+    """`--trackio.enable=true --trackio.push_to_hub=false` (Trackio replaced wandb in LeRobot 0.7): every
+    metric our forward returns (nll, the skill-length loss, the oracle's latent_mse) is stored at every
+    logged step in a local project, read back through Trackio's own CLI."""
+    tracking = {"TRACKIO_DIR": str(tmp_path / "trackio")}
+    args = [
+        *SEQ2SEQ, "--policy.oracle_weight=1.0", "--steps=4", "--batch_size=4", "--save_freq=4",
+        "--trackio.enable=true", "--trackio.push_to_hub=false", "--trackio.project=seq2seq_test",
+    ]  # fmt: skip
+    _train(distinct_root, tmp_path / "train", "seq2seq", args, env_extra=tracking)
+
+    def get(*query: str) -> dict:
+        env = {**os.environ, "HF_HUB_OFFLINE": "1", **tracking}
+        res = subprocess.run(
+            [TRACKIO, "get", *query, "--json"], capture_output=True, text=True, env=env, timeout=120
+        )
+        assert res.returncode == 0, res.stdout[-2000:] + res.stderr[-2000:]
+        return json.loads(res.stdout)
+
+    [run] = get("project", "--project", "seq2seq_test")["runs"]
+    for metric in ("train/nll", "train/length", "train/latent_mse"):
+        values = get("metric", "--project", "seq2seq_test", "--run", run["name"], "--metric", metric)[
+            "values"
+        ]
+        assert [v["step"] for v in values] == [2, 4], (metric, values)
+        assert all(math.isfinite(v["value"]) for v in values), (metric, values)
