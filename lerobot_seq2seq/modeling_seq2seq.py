@@ -23,13 +23,14 @@ import copy
 import json
 import logging
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import torch
 import torch.distributed as dist
 import torch.nn.functional as F
 from huggingface_hub import save_torch_state_dict
+from lerobot.distributed import is_main_process
 from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor, nn
 
@@ -262,6 +263,9 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
     """
 
     config_class = Seq2SeqConfig
+    # No action queue for LeRobot's drop_queued_actions() (0.7): the plan is made once from the exploration
+    # and executed; dropping it would need a new exploration, which is reset()'s job.
+    _action_queue_attrs: ClassVar[tuple[str, ...]] = ()
     name = "seq2seq"
     card_fields = (
         "backbone", "latent_dim", "dim_model", "n_heads", "n_encoder_layers", "n_decoder_layers",
@@ -460,7 +464,9 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
 
     def _save_pretrained(self, save_directory: Path, state_dict: dict[str, Tensor] | None = None) -> None:
         """LeRobot's save, with the bank compacted to `exploration_bank()` (config and weights alike), and
-        the model card."""
+        the model card. Every process of a distributed run calls it (LeRobot 0.7); the main one writes."""
+        if not is_main_process():
+            return
         bank_actions, bank_lengths, bank_start = self.exploration_bank()
         config = copy.copy(self.config)
         config.exploration_bank_size = len(bank_lengths)
