@@ -32,6 +32,7 @@ from sim_envs.robot import (
     mat_to_rotvec,
     rotvec_to_mat,
 )
+from sim_envs.tasks.registry import OBS_TYPES  # the one list, with the registry's gym ids
 
 PHYSICS_DT: Final = 0.002  # s, 500 Hz
 N_SUBSTEPS: Final = 50
@@ -44,9 +45,6 @@ ACTION_LOW: Final = -ACTION_HIGH
 
 OBS_DIM: Final = 18
 ACTION_DIM: Final = 6
-# "state": Box(18,); "lerobot": Dict(agent_pos); "pixels_agent_pos": Dict(agent_pos, pixels), the frame the
-# env renders (LeRobot 0.7's lerobot-eval writes its videos from the observation's pixels, not render()).
-OBS_TYPES: Final = ("state", "lerobot", "pixels_agent_pos")
 REWARD_TYPES: Final = ("sparse", "dense")
 # Observation bounds (generous physical limits; the wrench saturates far below them in normal use).
 OBS_HIGH: Final = np.array([1000.0] * 6 + [3.0] * 3 + [np.pi] * 3 + [20.0] * 3 + [50.0] * 3, dtype=np.float32)

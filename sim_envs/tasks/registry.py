@@ -22,6 +22,8 @@ from typing import Any, Final, Literal
 import gymnasium as gym
 
 REDUCTIONS: Final = ("final", "max", "min", "mean", "any")
+# "state": Box(18,); "lerobot": Dict(agent_pos); "pixels_agent_pos": Dict(agent_pos, pixels), the frame the
+# env renders (LeRobot 0.7's lerobot-eval writes its videos from the observation's pixels, not render()).
 OBS_TYPES: Final = ("state", "lerobot", "pixels_agent_pos")
 
 
