@@ -113,6 +113,22 @@ VARIANTS: dict[str, Variant] = {
             pinned("0.4.0"),
             "seq2seq_pose_increment_start_floor",
         ),
+        # lever 7: the 0.4.0 defaults at twice the steps (the warm-up and decay stretched with them)
+        Variant(
+            "Seq2Seq (0.4.0 defaults; 3000 steps)",
+            "seq2seq",
+            pinned("0.4.0"),
+            "seq2seq_v040_3000",
+            steps=3000,
+        ),
+        # demonstrations recorded under every perturbation (`table.py --data-randomize realistic`): longer
+        # episodes, as the door's "longer episodes" variant (start jitter lengthens the exploration)
+        Variant(
+            "Seq2Seq (0.4.0 defaults; longer episodes)",
+            "seq2seq",
+            (*pinned("0.4.0"), "--policy.max_exploration_steps=32", "--policy.max_skill_steps=48"),
+            "seq2seq_v040_x32",
+        ),
         # 20x the floor: 2 mm, 10 mrad (the robustness lever's next step)
         Variant(
             "Seq2Seq (pose increments + from start; floor 2 mm)",
