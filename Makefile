@@ -4,7 +4,7 @@ PY := $(VENV)/bin/python
 export HF_HUB_OFFLINE ?= 1
 export MUJOCO_GL ?= egl
 
-.PHONY: setup demo test lint format bench
+.PHONY: setup demo test test-fast lint format bench
 
 setup:
 	@bash tools/setup_venv.sh
@@ -13,9 +13,13 @@ setup:
 demo: setup
 	$(PY) -m lerobot_seq2seq.scripts.demo
 
-## The test suite (offline, CPU).
+## The whole test suite (offline, CPU); the 20 slowest tests are listed at the end, so that regressions show.
 test: setup
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --durations=20
+
+## The unit tests only (no training, no recording, no subprocess: tests marked `slow` are left out).
+test-fast: setup
+	$(PY) -m pytest -q -m "not slow" --durations=10
 
 lint: setup
 	$(VENV)/bin/ruff check .

@@ -7,9 +7,12 @@ import sys
 import zipfile
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow
 def test_wheel_metadata_name_is_discoverable(tmp_path):
     subprocess.run(
         [
@@ -36,6 +39,7 @@ def test_wheel_metadata_name_is_discoverable(tmp_path):
     assert name == "Name: lerobot_policy_seq2seq"
 
 
+@pytest.mark.slow
 def test_lerobot_discovery_registers_policies_and_env():
     code = (
         "from lerobot.utils.import_utils import register_third_party_plugins\n"

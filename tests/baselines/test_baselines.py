@@ -43,6 +43,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
 
 
 @pytest.mark.parametrize("method", list(METHODS))
+@pytest.mark.slow
 def test_each_baseline_trains_end_to_end(runs: dict[str, Path], method: str) -> None:
     run = runs[method]
     curve = read_curve(run / "curve.csv")
@@ -107,6 +108,7 @@ def test_sac_mdp_checkpoint_reloads_with_the_same_actions(runs: dict[str, Path])
 
 
 @pytest.mark.parametrize("method", ["sac_mdp", "rmf_il_td3"])
+@pytest.mark.slow
 def test_seq2seq_eval_runs_an_rl_checkpoint(runs: dict[str, Path], method: str, tmp_path: Path) -> None:
     ckpt = runs[method] / "checkpoint"
     code = ev.main(["--policy.path", str(ckpt), "--env", "door_open", "--episodes", "2", "--n-envs", "2",
@@ -193,6 +195,7 @@ def test_update_to_data_ratio_maps_to_sb3_frequencies() -> None:
     assert train_frequency(0.1, 2) == (5, 1)
 
 
+@pytest.mark.slow
 def test_bc_term_pulls_the_actor_towards_the_demonstrations() -> None:
     """A dominant BC term (weight 100 against Q values near 0, no Q-filter) must make the actor imitate the
     demonstrations: this fails if the BC term or its masking is broken."""

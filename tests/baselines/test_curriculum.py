@@ -71,6 +71,7 @@ def test_a_prefix_that_finishes_the_task_is_dropped() -> None:
     np.testing.assert_array_equal(feats, plain)
 
 
+@pytest.mark.slow
 def test_sac_mdp_trains_with_a_curriculum_and_logs_it(tmp_path: Path) -> None:
     cfg = RLConfig(
         method="sac_mdp", output_dir=str(tmp_path / "run"), total_steps=200, learning_starts=100,

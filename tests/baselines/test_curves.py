@@ -21,6 +21,7 @@ def _row(method: str, demos: int, seed: int, steps: int, successes: int) -> dict
             "interaction_steps": steps, "successes": successes, "episodes": 200}  # fmt: skip
 
 
+@pytest.mark.slow
 def test_imitation_points_become_curves_the_rl_plot_reads(tmp_path: Path) -> None:
     rows = [
         _row("plain", 10, 1000, 660, 140), _row("plain", 10, 1001, 660, 130),
@@ -116,6 +117,7 @@ def test_dagger_data_are_collected_once_and_trained_as_every_variant(
         demos_vs_success.dagger(args, tmp_path)
 
 
+@pytest.mark.slow
 def test_an_earlier_sweeps_rows_are_drawn_with_this_ones_and_must_agree(tmp_path: Path) -> None:
     """`--include`: plain points of another command (its runs gone) join this sweep's DAgger points in one
     CSV, figure and curves; a point both hold collapses to one; points that disagree are all named and
@@ -196,6 +198,7 @@ def test_a_label_repeated_per_training_seed_is_drawn_as_their_mean_and_range(tmp
     assert rl_main(["plot", "--png", str(png), f"--curve=SAC={seeds[0]}", f"--curve=SAC={late}"]) != 0
 
 
+@pytest.mark.slow
 def test_the_rl_figures_are_drawn_from_curves_kept_in_docs(tmp_path: Path) -> None:
     """experiments/rl_figures.py redraws docs' RL figures and Fig. 5 from docs/ alone: every curve it lists
     is there, each method's seeds share their schedule, and a missing curve is named."""

@@ -46,6 +46,7 @@ def _checkpoint_weights(folder: Path) -> dict[str, torch.Tensor]:
 
 
 @pytest.mark.parametrize("method", ["sac_mdp", "rmf_il_sac"])
+@pytest.mark.slow
 def test_a_run_goes_on_from_its_resume_state(method: str, tmp_path: Path) -> None:
     cfg = RLConfig(method=method, output_dir=str(tmp_path / method), **TINY)  # type: ignore[arg-type]
     train(cfg)
@@ -74,6 +75,7 @@ def test_a_run_goes_on_from_its_resume_state(method: str, tmp_path: Path) -> Non
     assert meta["interaction_steps"] == 240
 
 
+@pytest.mark.slow
 def test_a_run_killed_during_an_evaluation_resumes_from_the_one_before(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -104,6 +106,7 @@ def test_a_run_killed_during_an_evaluation_resumes_from_the_one_before(
     assert (run / "final_eval" / "eval_info.json").is_file()
 
 
+@pytest.mark.slow
 def test_resume_refuses_what_cannot_be_right(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     cfg = RLConfig(method="rmf_td3", output_dir=str(tmp_path / "run"), **TINY)  # type: ignore[arg-type]
     with pytest.raises(FileNotFoundError, match="holds no resume state"):

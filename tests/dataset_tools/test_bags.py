@@ -34,6 +34,7 @@ def receive_time_warning(caplog, topic: str):
 
 
 @pytest.mark.parametrize("storage", ["sqlite3", "mcap", "ros1"])
+@pytest.mark.slow
 def test_one_bag_per_episode(tmp_path, storage, caplog):
     recs = [mr.recording(seed=s, duration=2.5 + s) for s in range(2)]
     (tmp_path / "bags").mkdir()
@@ -51,6 +52,7 @@ def test_one_bag_per_episode(tmp_path, storage, caplog):
     assert eps[0].source.endswith("ep0.bag" if storage == "ros1" else "ep0")
 
 
+@pytest.mark.slow
 def test_tf_pose_derived_velocity_and_int_marker(tmp_path, caplog):
     """Pose from /tf (world -> tool0, among other transforms), velocity by finite differences, the
     boundary from an Int32 marker topic, the commanded pose on a TransformStamped-free PoseStamped."""
@@ -74,6 +76,7 @@ def test_tf_pose_derived_velocity_and_int_marker(tmp_path, caplog):
     check_against_truth(ep, r, 10, vel_atol=1e-4)
 
 
+@pytest.mark.slow
 def test_one_bag_cut_into_episodes_by_a_marker_topic(tmp_path, caplog):
     recs = [mr.recording(seed=s, t0=1_700_000_000.0 + 10 * s, duration=3.0) for s in range(3)]
     topics: dict[str, TopicData] = {}
@@ -104,6 +107,7 @@ def _fails(tmp_path, capsys, m, names) -> str:
     return err
 
 
+@pytest.mark.slow
 def test_bag_problems_listed_at_once(tmp_path, capsys):
     r = mr.recording(seed=0, duration=2.0)
     no_twist = mr.bag_topics(r)
@@ -145,6 +149,7 @@ def _example():
     return mod
 
 
+@pytest.mark.slow
 def test_worked_example_bags_convert_back_to_the_env_own_recording(tmp_path, caplog):
     """examples/sim_to_bag.py: the sim's 500/100/10 Hz logs, converted back to 10 Hz, are the env's own
     10 Hz recording of the same episode (with the filter off; with it, all but the wrench)."""

@@ -83,6 +83,7 @@ def test_new_datasets_carry_no_copy(tmp_path, episodes):
     assert "context" not in format_summary(summarize(root))
 
 
+@pytest.mark.slow
 def test_a_legacy_dataset_validates_reads_and_summarises(old, episodes):
     assert validate(old).ok
     ctx = load_context(old, W)  # (N, W)
@@ -98,6 +99,7 @@ def test_a_legacy_dataset_validates_reads_and_summarises(old, episodes):
     )
 
 
+@pytest.mark.slow
 def test_validate_catches_a_corrupted_frame(old, episodes):
     start = len(episodes[0]["states"]) + len(episodes[1]["states"])  # episode 2 starts here
     _set_context_value(old, start + 5, 3 * schema.CONTEXT_CHANNELS + 2, 123.0)  # row 3, channel 'fz'
@@ -112,6 +114,7 @@ def test_validate_catches_a_corrupted_frame(old, episodes):
     assert "      2     16       5    11     yes    yes 1 problem(s)" in rep.table()
 
 
+@pytest.mark.slow
 def test_validate_catches_a_corrupted_padding_row_and_valid_flag(old, episodes):
     T0 = len(episodes[0]["states"])
     _set_context_value(old, 0, (T0 - 1) * schema.CONTEXT_CHANNELS + schema.CONTEXT_VALID, 0.0)
@@ -123,6 +126,7 @@ def test_validate_catches_a_corrupted_padding_row_and_valid_flag(old, episodes):
     ]
 
 
+@pytest.mark.slow
 def test_validate_wrong_context_shape(old):
     info_path = old / "meta" / "info.json"
     info = _info(old)
@@ -142,6 +146,7 @@ def test_validate_wrong_context_shape(old):
     assert p.field == schema.CONTEXT and f"has {W} values, expected 260 numbers" in p.message
 
 
+@pytest.mark.slow
 def test_strip_context_copies_without_the_column(old, tmp_path, capsys):
     dst = tmp_path / "slim"
     assert cli.main(["strip-context", str(old), "--out", str(dst), "--no-progress"]) == 0
@@ -166,11 +171,13 @@ def test_strip_context_copies_without_the_column(old, tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["old", "slim"]  # no temporary folder left
 
 
+@pytest.mark.slow
 def test_subset_of_a_legacy_dataset_has_no_copy(old, tmp_path):
     out = subset(old, tmp_path / "sub", 2, seed=0)
     assert schema.CONTEXT not in _info(out)["features"] and validate(out).ok
 
 
+@pytest.mark.slow
 def test_appending_to_a_legacy_dataset_is_refused(old, episodes):
     with pytest.raises(
         DatasetInputError, match=re.escape("copy it without the column first (`seq2seq-dataset")

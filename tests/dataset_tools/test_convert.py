@@ -102,6 +102,7 @@ def check_converted(root, eps):
 
 
 @pytest.mark.parametrize("fmt", ["csv", "parquet"])
+@pytest.mark.slow
 def test_convert_tabular(tmp_path, fmt):
     eps = [truth(s, T=12 + s) for s in range(3)]
     write_csvs(tmp_path / "logs", eps, fmt)
@@ -173,6 +174,7 @@ def _world_rotvec(rel):
     return quat_to_rotvec(quat_mul(Q_REF[None], rotvec_to_quat(rel)))
 
 
+@pytest.mark.slow
 def test_convert_robomimic_hdf5_with_boundary_time(tmp_path):
     eps = [truth(s, T=14) for s in range(3)]
     with h5py.File(tmp_path / "demos.hdf5", "w") as f:

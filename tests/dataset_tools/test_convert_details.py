@@ -105,6 +105,7 @@ def _pose_wxyz_target_xyzw(tmp_path, e: dict) -> None:
     pd.DataFrame(c).to_csv(tmp_path / "logs" / "ep.csv", index=False)
 
 
+@pytest.mark.slow
 def test_a_quaternion_order_per_orientation_block(tmp_path):
     e = truth(0)
     _pose_wxyz_target_xyzw(tmp_path, e)

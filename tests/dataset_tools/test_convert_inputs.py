@@ -26,6 +26,7 @@ def _three_bags_one_without_metadata(tmp_path):
     return write_mapping(tmp_path, mr.bag_mapping())
 
 
+@pytest.mark.slow
 def test_a_ros2_bag_without_metadata_is_refused_with_the_fix(tmp_path, capsys):
     mp = _three_bags_one_without_metadata(tmp_path)
     rc = main(["convert", "--mapping", str(mp), "--input", str(tmp_path / "bags"), "--root",
@@ -43,6 +44,7 @@ def test_a_ros2_bag_without_metadata_is_refused_with_the_fix(tmp_path, capsys):
         convert([bag], mp, tmp_path / "out")
 
 
+@pytest.mark.slow
 def test_skip_bad_inputs_converts_the_rest_and_says_what_it_skipped(tmp_path, capsys):
     mp = _three_bags_one_without_metadata(tmp_path)
     assert main(["convert", "--mapping", str(mp), "--input", str(tmp_path / "bags"), "--root",

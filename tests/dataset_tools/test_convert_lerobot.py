@@ -66,6 +66,7 @@ def source(tmp_path_factory):
     return root, _make_source(root)
 
 
+@pytest.mark.slow
 def test_at_its_own_rate_the_columns_are_copied(tmp_path, source):
     root, truth = source
     convert([root], write_mapping(tmp_path, MAPPING), tmp_path / "out")

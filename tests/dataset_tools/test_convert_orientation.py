@@ -34,6 +34,7 @@ def _wobble(n: int) -> np.ndarray:
     return np.stack([np.zeros(n), 0.05 * np.sin(np.linspace(0, 6 * np.pi, n)), np.zeros(n)], 1)  # (N, 3)
 
 
+@pytest.mark.slow
 def test_a_tool_down_log_is_continuous_by_default_and_its_reference_recorded(tmp_path):
     _log_with_orientation(tmp_path / "ur.csv", _wobble(1081))
     convert([tmp_path / "ur.csv"], write_mapping(tmp_path, rtde_mapping()), tmp_path / "out")

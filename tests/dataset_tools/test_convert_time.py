@@ -55,6 +55,7 @@ def rtde_mapping(**over) -> dict:
     return m
 
 
+@pytest.mark.slow
 def test_table_with_times_keeps_its_measured_rate_and_the_boundary_agrees(tmp_path):
     rtde_log(jitter=0.1).to_csv(tmp_path / "ur.csv", index=False)
     mp = write_mapping(tmp_path, rtde_mapping())
@@ -88,6 +89,7 @@ def test_mapping_fps_against_the_rows_rate_names_both_rates_and_both_fixes(tmp_p
     assert len(ep) == 109 and int(np.flatnonzero(ep.phases == 1)[0]) == 50
 
 
+@pytest.mark.slow
 def test_episodes_at_another_rate_than_the_first_are_refused(tmp_path):
     (tmp_path / "logs").mkdir()
     rtde_log(hz=100).to_csv(tmp_path / "logs" / "a.csv", index=False)

@@ -38,6 +38,7 @@ def _sidecar(root) -> dict:
 
 
 @pytest.mark.parametrize("tf_topic", ["/tf", "/tf_static"])
+@pytest.mark.slow
 def test_a_bag_wrench_in_the_sensor_frame_is_rotated_into_the_base_through_tf(tmp_path, tf_topic):
     rec = mr.recording(seed=2, duration=3.0)
     topics = mr.bag_topics(rec)
@@ -53,6 +54,7 @@ def test_a_bag_wrench_in_the_sensor_frame_is_rotated_into_the_base_through_tf(tm
     assert row["wrench_transform"] == f"{tf_topic} world -> link_ft"
 
 
+@pytest.mark.slow
 def test_a_wrench_frame_that_cannot_be_transformed_is_refused_naming_it(tmp_path):
     rec = mr.recording(seed=2, duration=2.0)
     topics = mr.bag_topics(rec)

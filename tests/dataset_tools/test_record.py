@@ -42,6 +42,7 @@ def _values_equal_env(root, expert_calls_seeds, kept_seeds):
     assert i == len(ds)
 
 
+@pytest.mark.slow
 def test_record_values_equal_what_the_env_returned(tmp_path):
     exp = fake_expert(fail_seeds={11})
     root = record("door_open", 4, tmp_path / "ds", seed=10, expert=exp, env=FakeEnv(), progress=False)
@@ -57,6 +58,7 @@ def test_record_values_equal_what_the_env_returned(tmp_path):
     assert ds[0][schema.ACTION].shape == (2 * L - 1, 6)
 
 
+@pytest.mark.slow
 def test_record_streams_into_checkpointed_segments(tmp_path):
     """No rewrite at the end: the dataset is the partial folder, one data file per checkpoint segment."""
     root = record("door_open", 5, tmp_path / "ds", expert=fake_expert(), env=FakeEnv(), progress=False,
@@ -76,6 +78,7 @@ def test_record_keep_failed_flags_them(tmp_path):
     assert [r["success"] for r in schema.read_episode_sidecar(root)] == [True, False, True]
 
 
+@pytest.mark.slow
 def test_interrupt_then_resume(tmp_path):
     root = tmp_path / "ds"
     with pytest.raises(KeyboardInterrupt):
@@ -120,6 +123,7 @@ record("door_open", 7, {root!r}, expert=expert, env=FakeEnv(), progress=False, c
 """
 
 
+@pytest.mark.slow
 def test_kill_between_checkpoints_loses_only_the_unsaved_episodes(tmp_path):
     root = tmp_path / "ds"
     env = {**os.environ, "HF_HUB_OFFLINE": "1", "OMP_NUM_THREADS": "1"}
@@ -195,6 +199,7 @@ def test_record_existing_target_refused(tmp_path):
         record("door_open", 1, tmp_path / "ds", expert=fake_expert(), env=FakeEnv(), progress=False)
 
 
+@pytest.mark.slow
 def test_record_with_video(tmp_path):
     pytest.importorskip("av")
     root = record(
@@ -208,6 +213,7 @@ def test_record_with_video(tmp_path):
 
 
 @pytest.mark.skipif("door_open" not in available_envs(), reason="sim_envs does not register door_open yet")
+@pytest.mark.slow
 def test_record_real_sim(tmp_path):
     from sim_envs.experts import run_expert_episode
 
@@ -241,6 +247,7 @@ def _frames(root):
 
 
 @pytest.mark.skipif("door_open" not in available_envs(), reason="sim_envs does not register door_open yet")
+@pytest.mark.slow
 def test_record_under_a_randomization_level(tmp_path):
     """Same seeds under "bias": same hidden states and (scripted) actions, the wrench shifted by a constant
     per episode (a different one each episode), pose and velocity untouched; the sidecar names the level."""

@@ -27,6 +27,7 @@ def dataset(tmp_path):
     return write_episodes(tmp_path / "ds", eps, repo_id="local/ds")
 
 
+@pytest.mark.slow
 def test_validate_ok_and_table(dataset, capsys):
     assert main(["validate", str(dataset)]) == 0
     out = capsys.readouterr().out
@@ -34,6 +35,7 @@ def test_validate_ok_and_table(dataset, capsys):
     assert "12 episode(s), 138 frame(s): OK" in out
 
 
+@pytest.mark.slow
 def test_validate_lists_every_problem(dataset, capsys):
     f = data_files(dataset)[0]
     df = pd.read_parquet(f)
@@ -85,6 +87,7 @@ def test_validate_not_a_dataset(tmp_path, capsys):
     assert "is not a LeRobot v3 dataset (expected meta/info.json)" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_info_and_plot(dataset, tmp_path, capsys):
     s = summarize(dataset)
     assert s["episodes"] == 12 and s["frames"] == 138
@@ -99,6 +102,7 @@ def test_info_and_plot(dataset, tmp_path, capsys):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.slow
 def test_subset_is_deterministic(dataset, tmp_path):
     a = subset(dataset, tmp_path / "a", 5, seed=7)
     b = subset(dataset, tmp_path / "b", 5, seed=7)
@@ -119,6 +123,7 @@ def test_subset_is_deterministic(dataset, tmp_path):
     assert main(["subset", str(dataset), "--n", "12", "--include-failed", "--root", str(tmp_path / "e")]) == 0
 
 
+@pytest.mark.slow
 def test_subset_first_keeps_the_first_n_in_recording_order(dataset, tmp_path):
     """A DAgger dataset as it stood after N demonstrations: its first N successful episodes, in order."""
     src = read_episodes(dataset)
@@ -135,6 +140,7 @@ def test_subset_first_keeps_the_first_n_in_recording_order(dataset, tmp_path):
     assert [e.seed for e in read_episodes(subset(dataset, tmp_path / "f6", 6, first=True))] == ok[:6]
 
 
+@pytest.mark.slow
 def test_push_pull_local_remote(dataset, tmp_path):
     remote = tmp_path / "remote"
     assert main(["push", str(dataset), "--repo-id", "me/door", "--remote-dir", str(remote)]) == 0
@@ -162,6 +168,7 @@ def test_push_refuses_invalid_and_pull_validates(dataset, tmp_path):
     assert not (tmp_path / "got").exists()
 
 
+@pytest.mark.slow
 def test_hub_remote_calls_huggingface_hub(dataset, tmp_path):
     """HubRemote with injected HfApi / snapshot_download: the calls, with no network."""
     calls = []

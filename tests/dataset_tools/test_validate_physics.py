@@ -46,6 +46,7 @@ def test_a_smooth_episode_has_no_finding(tmp_path):
     assert rep.ok and rep.clean and rep.findings == []
 
 
+@pytest.mark.slow
 def test_a_100hz_log_stored_at_10_fps_is_flagged_and_the_new_convert_is_not(tmp_path, capsys):
     # what convert wrote before it kept a table's measured rate: 100 Hz rows stored as 10 fps frames
     write_episodes(tmp_path / "old", [smooth_episode(hz=100.0, T=300)], fps=10)

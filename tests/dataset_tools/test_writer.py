@@ -68,6 +68,7 @@ def _add_frame_loop(root, episodes, repo_id="local/slow"):
     return root
 
 
+@pytest.mark.slow
 def test_writer_equals_add_frame_loop(tmp_path, episodes):
     """Whole episodes through save_episode(episode_data=...) give LeRobot's own files: data, info.json,
     statistics and episode metadata equal to an add_frame loop's."""
@@ -134,6 +135,7 @@ def test_no_function_of_another_package_is_replaced_while_writing(tmp_path, epis
             assert fn is before[name], name
 
 
+@pytest.mark.slow
 def test_episodes_stream_through_the_writer(tmp_path):
     """`write_episodes` holds one episode at a time: when episode k is asked for, episode k - 2 (handed to
     LeRobot and written) is no longer referenced anywhere."""

@@ -31,6 +31,7 @@ def test_rates_and_bounds() -> None:
     np.testing.assert_array_equal(ACTION_HIGH, np.array([0.02] * 3 + [0.05] * 3, dtype=np.float32))
 
 
+@pytest.mark.slow
 def test_check_env_passes() -> None:
     env = gym.make(sim_envs.DOOR_OPEN_ID, render_mode="rgb_array")
     check_env(env.unwrapped, skip_render_check=False)
@@ -50,6 +51,7 @@ def test_lerobot_obs_type_is_dict() -> None:
     env.close()
 
 
+@pytest.mark.slow
 def test_pixels_agent_pos_adds_the_frame_and_keeps_the_episode() -> None:
     """The observation LeRobot 0.7's lerobot-eval gets (its videos come from `pixels`): the rendered frame
     beside the same state, step for step, as the state-only twin."""

@@ -37,6 +37,7 @@ def test_config_registered_and_described_by_sim_settings() -> None:
 @pytest.mark.parametrize(
     ("env_type", "use_async"), [("door_open", False), ("door_open", True), ("snap_on", False)]
 )
+@pytest.mark.slow
 def test_lerobot_make_env(env_type: str, use_async: bool) -> None:
     """Async workers start without our plugin: they import the gym id's namespace (`sim_envs`)."""
     cfg = EnvConfig.get_choice_class(env_type)(render_width=32, render_height=24)

@@ -172,6 +172,7 @@ def test_state_restore_continues_exactly_under_randomization(task: str) -> None:
 
 @pytest.mark.parametrize("task", ["door_open", "snap_on"])
 @pytest.mark.parametrize("level", ["start", "realistic"])
+@pytest.mark.slow
 def test_the_experts_plan_and_succeed_from_a_jittered_start(task: str, level: str) -> None:
     # A start pose off home lengthens the approach; the exploration must still fit its step budget (the
     # snap-on's once raised "exploration plan has 31 steps") and the oracle pair must still succeed.

@@ -67,6 +67,7 @@ def mount(env: LatchProbeEnv, seed: int, skill: Any = None) -> tuple[list[dict[s
     return infos, np.asarray(env.latch_trace)
 
 
+@pytest.mark.slow
 def test_registered_ids_and_check_env() -> None:
     spec = sim_envs.get_task("snap_on")
     assert (spec.gym_id, spec.lerobot_gym_id) == ("Seq2Seq/SnapOn-v0", "sim_envs/SnapOnLeRobot-v0")
@@ -194,6 +195,7 @@ def test_state_restore_continues_bit_exactly(env: SnapOnEnv) -> None:
         assert i1["latch_deflection"] == i2["latch_deflection"] and i1["pos_error"] == i2["pos_error"]
 
 
+@pytest.mark.slow
 def test_experts_succeed_and_blind_fails(env: SnapOnEnv) -> None:
     records = [run_expert_episode(env, s) for s in range(2000, 2020)]
     assert all(r.success for r in records), [(r.seed, r.hidden_state) for r in records if not r.success]
@@ -239,6 +241,7 @@ def test_socket_pose_in_rail_frame(env: SnapOnEnv) -> None:
     assert yaw == pytest.approx(-float(env.hidden_state[2]), abs=1e-4) and tilt < 1e-3
 
 
+@pytest.mark.slow
 def test_random_bound_actions_no_warning_or_blow_up(env: SnapOnEnv) -> None:
     """10,000 random steps at the action bounds: no NaN, no MuJoCo warning, no blow-up."""
     rng = np.random.default_rng(0)

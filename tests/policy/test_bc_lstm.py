@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 
+import pytest
 import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
 from lerobot.policies.factory import make_policy, make_pre_post_processors
@@ -23,6 +24,7 @@ def _build(root, **kw):
     return cfg, policy, pre
 
 
+@pytest.mark.slow
 def test_loss_backward_and_labels_are_not_inputs(synthetic_root):
     cfg, policy, pre = _build(synthetic_root)
     assert set(cfg.input_features) == {schema.OBS_STATE}
@@ -56,6 +58,7 @@ def test_padding_changes_nothing_and_inference_matches_training(synthetic_root):
     torch.testing.assert_close(step, a, atol=1e-5, rtol=1e-5)
 
 
+@pytest.mark.slow
 def test_trains_on_plain_datasets_and_warns_about_the_legacy_column(tmp_path, synthetic_root, caplog):
     """The plain dataset (no observation.context) trains; an old one with the column also does, with a
     warning that LeRobot reads it into every window."""

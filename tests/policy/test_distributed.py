@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
 import torch
 import torch.distributed as dist
 import torch.multiprocessing as mp
@@ -33,6 +34,7 @@ def _train_one_step(rank: int, world: int, init_file: str, root: str, out: str) 
         dist.destroy_process_group()
 
 
+@pytest.mark.slow
 def test_every_process_episodes_reach_the_saved_bank(tmp_path, distinct_root):
     out = tmp_path / "ckpt"
     mp.spawn(

@@ -20,6 +20,7 @@ def _members(synthetic_root, n):
     return policies, pre
 
 
+@pytest.mark.slow
 def test_the_ensemble_plans_the_mean_of_its_members_plans(synthetic_root):
     (a, b, c), pre = _members(synthetic_root, 3)
     ep = a._episodes(pre(batch_of(training_dataset(a.config, synthetic_root), [0, 20, 40])))

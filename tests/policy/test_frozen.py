@@ -18,6 +18,7 @@ def frozen_root(tmp_path_factory: pytest.TempPathFactory):
 
 
 @pytest.mark.parametrize("variant", VARIANTS)
+@pytest.mark.slow
 def test_current_code_reproduces_the_frozen_outputs(variant, frozen_root):
     root, inputs = frozen_root
     want = load_file(HERE / variant / "outputs.safetensors")

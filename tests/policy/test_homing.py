@@ -63,6 +63,7 @@ def test_the_bank_carries_each_explorations_start_and_the_map_back_to_physical(
     assert torch.equal(loaded.state_loc, policy.state_loc)
 
 
+@pytest.mark.slow
 def test_a_robot_that_starts_where_the_exploration_did_is_not_homed(synthetic_root, synthetic_episodes):
     """Bit for bit the same actions as with homing off (the synthetic starts are the bank's, not at rest)."""
     policy, pre, _ = build(small_config(bank_seed=3), synthetic_root)
@@ -76,6 +77,7 @@ def test_a_robot_that_starts_where_the_exploration_did_is_not_homed(synthetic_ro
     assert torch.equal(on, off)
 
 
+@pytest.mark.slow
 def test_homing_servoes_to_the_start_then_explores_as_the_bank_says(synthetic_root, synthetic_episodes):
     cfg = small_config(bank_seed=3)
     policy, pre, _ = build(cfg, synthetic_root)
@@ -110,6 +112,7 @@ def test_homing_servoes_to_the_start_then_explores_as_the_bank_says(synthetic_ro
     torch.testing.assert_close(physical(policy._state["obs"]), physical(home_obs), atol=1e-6, rtol=0)
 
 
+@pytest.mark.slow
 def test_homing_gives_up_after_max_homing_steps_and_old_checkpoints_do_not_home(
     synthetic_root, synthetic_episodes
 ):
@@ -144,6 +147,7 @@ def test_fine_tuning_keeps_the_new_datasets_map_and_the_checkpoints_bank(synthet
 
 
 @pytest.mark.parametrize("task", ["door_open", "snap_on"])
+@pytest.mark.slow
 def test_homing_on_a_task_with_start_pose_jitter(tmp_path, task):
     """A start-jittered robot is homed to the bank's start (within the tolerance, at rest) before its
     first exploration action; a robot that starts at home is not homed and acts as with homing off."""

@@ -82,6 +82,7 @@ def _rows(text: str) -> list[str]:
     return [line for line in section.splitlines() if line.startswith("| `")]
 
 
+@pytest.mark.slow
 def test_a_saved_checkpoint_carries_a_card_naming_paper_task_dataset_config(checkpoint, door_root):
     text = (checkpoint / "README.md").read_text()
     meta = LeRobotDatasetMetadata("local/door", root=door_root)
@@ -146,6 +147,7 @@ def test_a_loaded_checkpoint_keeps_its_card_facts(checkpoint, door_root, tmp_pat
     assert facts.dataset.repo_id == "local/tuned" and facts.initialized_from == str(checkpoint)
 
 
+@pytest.mark.slow
 def test_an_evaluation_adds_its_success_line_and_a_re_evaluation_replaces_it(checkpoint, door_root, tmp_path):
     ckpt = _copy(checkpoint, tmp_path)
     (ckpt / "train_config.json").write_text(

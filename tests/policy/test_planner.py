@@ -41,6 +41,7 @@ def _both(model: Seq2Seq, B: int, seed: int = 1) -> tuple[torch.Tensor, torch.Te
     "overrides",
     [{}, {"n_decoder_layers": 1, "n_heads": 2}, {"n_decoder_layers": 3, "dim_model": 64, "n_heads": 8}],
 )
+@pytest.mark.slow
 def test_planner_matches_the_stepwise_loop(B, overrides):
     model = _model(**overrides)
     fast, ref = _both(model, B)
@@ -58,6 +59,7 @@ def test_planner_rows_are_independent_of_the_batch():
     torch.testing.assert_close(one[0], fast3[1], atol=TOL, rtol=0)
 
 
+@pytest.mark.slow
 def test_planner_follows_weight_updates_and_loads():
     """Cached layouts are rebuilt after an optimiser step and after load_state_dict."""
     model = _model()
@@ -92,6 +94,7 @@ def test_planner_works_under_inference_mode_and_no_grad_alike():
     assert torch.equal(d, b)
 
 
+@pytest.mark.slow
 def test_training_mode_and_sampling_use_the_stepwise_loop():
     model = _model(dropout=0.5)
     z, p0 = torch.randn(1, 3), torch.zeros(1, 6)
@@ -130,6 +133,7 @@ def test_compiled_planner_is_built_where_required():
 
 
 @pytest.mark.parametrize("overrides", [{}, {"n_decoder_layers": 3, "n_heads": 8, "dim_feedforward": 64}])
+@pytest.mark.slow
 def test_compiled_and_pytorch_loops_agree(overrides):
     if planner.native_planner() is None:
         pytest.skip("lerobot_seq2seq._planner is not built")

@@ -45,7 +45,7 @@ def _save(policy, pre, post, run, step, root):
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory, synthetic_root):
+def selection_run(tmp_path_factory, synthetic_root):
     """A run folder whose EARLIER checkpoint (step 200) is trained and whose LAST (step 400) is untrained:
     selection must pick the one that plans better on the held-out episodes, not the last."""
     torch.manual_seed(0)
@@ -63,24 +63,25 @@ def run(tmp_path_factory, synthetic_root):
     return run
 
 
-def test_the_held_out_episodes_are_those_the_run_did_not_train_on(run, synthetic_root):
-    root, held = held_out_episodes(run)
+@pytest.mark.slow
+def test_the_held_out_episodes_are_those_the_run_did_not_train_on(selection_run, synthetic_root):
+    root, held = held_out_episodes(selection_run)
     assert root == synthetic_root
     assert held == list(range(16, 24))
 
 
-def test_selection_picks_the_lower_held_out_plan_error_not_the_last_step(run, synthetic_root):
-    sel = select_checkpoint(run)
+def test_selection_picks_the_lower_held_out_plan_error_not_the_last_step(selection_run, synthetic_root):
+    sel = select_checkpoint(selection_run)
     scores = {c.step: c.score for c in sel.candidates}
     assert set(scores) == {200, 400}
     assert scores[200] < scores[400]  # the trained one plans better on demonstrations it never saw
     assert sel.selected_step == 200
-    best = run / "checkpoints" / "000200" / "pretrained_model"
-    assert selected_checkpoint(run).resolve() == best.resolve()
-    saved = json.loads((run / "selection.json").read_text())
+    best = selection_run / "checkpoints" / "000200" / "pretrained_model"
+    assert selected_checkpoint(selection_run).resolve() == best.resolve()
+    saved = json.loads((selection_run / "selection.json").read_text())
     assert saved["selected_step"] == 200 and saved["held_out_episodes"] == list(range(16, 24))
     # The score is what the module says it is, on the same episodes.
-    loaded = load_policy(selected_checkpoint(run))
+    loaded = load_policy(selected_checkpoint(selection_run))
     held = read_episodes(synthetic_root, list(range(16, 24)))
     err = final_target_errors(loaded, held)
     assert scores[200] == pytest.approx(score(err))
@@ -91,7 +92,7 @@ def test_selection_picks_the_lower_held_out_plan_error_not_the_last_step(run, sy
     norms = np.c_[np.linalg.norm(d[:, :3], axis=1), np.linalg.norm(d[:, 3:], axis=1)]
     np.testing.assert_allclose(full, norms)
     # The selected checkpoint's card says it was selected, and by what.
-    card = load_card(selected_checkpoint(run))
+    card = load_card(selected_checkpoint(selection_run))
     assert card is not None
     assert "## Checkpoint selection" in card.text and "step 200" in card.text
     assert card.data.to_dict()["seq2seq"]["selection"]["selected_step"] == 200
@@ -102,8 +103,8 @@ def test_the_score_is_the_mean_of_the_worse_of_position_and_rotation_in_toleranc
     assert score(err, (0.003, np.radians(1.0))) == pytest.approx((1.0 + 2.0 + 0.5) / 3)
 
 
-def test_a_run_that_held_nothing_out_is_refused_with_the_fix(tmp_path, run):
-    cfg_path = run / "checkpoints" / "000400" / "pretrained_model" / "train_config.json"
+def test_a_run_that_held_nothing_out_is_refused_with_the_fix(tmp_path, selection_run):
+    cfg_path = selection_run / "checkpoints" / "000400" / "pretrained_model" / "train_config.json"
     other = tmp_path / "run"
     (other / "checkpoints").mkdir(parents=True)
     shutil.copytree(cfg_path.parent, other / "checkpoints" / "000400" / "pretrained_model")

@@ -25,6 +25,7 @@ EPISODE_LENGTH = 16  # synthetic episodes: 6 exploration + 10 skill frames
 
 
 @pytest.mark.parametrize("backbone", ["transformer", "lstm"])
+@pytest.mark.slow
 def test_scalar_loss_and_backward(backbone, synthetic_root):
     cfg = small_config(backbone=backbone, oracle_weight=1.0)
     policy, pre, _ = build(cfg, synthetic_root)
@@ -39,6 +40,7 @@ def test_scalar_loss_and_backward(backbone, synthetic_root):
     assert sum(float(g.abs().sum()) for g in grads) > 0
 
 
+@pytest.mark.slow
 def test_oracle_all_steps_supervises_every_online_belief(synthetic_root):
     """oracle_all_steps: the oracle term is the mean of ||z_t - e||^2 over the valid exploration steps (not
     only z_T's), checked against that formula on the model's own online beliefs."""
@@ -61,6 +63,7 @@ def test_oracle_all_steps_supervises_every_online_belief(synthetic_root):
     torch.testing.assert_close(policy.model.losses(ep, hidden)["latent_mse"], only_last)
 
 
+@pytest.mark.slow
 def test_wide_oracle_supervises_a_3d_head_of_the_belief(synthetic_root, tmp_path):
     """oracle_weight > 0 with latent_dim > 3: Eq. 7 on a linear 3-D head of z_T (Seq2Seq.estimate), trained
     with the rest, saved and loaded; latent_dim == 3 keeps z_T as the estimate and has no head."""
@@ -88,6 +91,7 @@ def test_wide_oracle_supervises_a_3d_head_of_the_belief(synthetic_root, tmp_path
     torch.testing.assert_close(loaded.model.oracle_head.weight, head.weight)
 
 
+@pytest.mark.slow
 def test_wrench_reference_start_cancels_a_constant_sensor_bias(synthetic_root):
     """wrench_reference="start": the encoder sees the wrench relative to the exploration's first reading, so
     a constant offset of the sensor's zero changes no belief; the absolute reading does change them."""
@@ -110,6 +114,7 @@ def test_wrench_reference_start_cancels_a_constant_sensor_bias(synthetic_root):
     assert (beliefs["start", 1][0] - beliefs["start", 5][0]).abs().max() > 1e-3  # k is used
 
 
+@pytest.mark.slow
 def test_wrench_scale_augmentation_scales_the_wrench_about_its_start_per_sample(synthetic_root):
     """One scale per sample, log-std sigma, about the mean r of the first k readings (the free-space
     offset is kept: r + s * (w - r)), for either reference; pose, velocity and evaluation untouched."""
@@ -236,6 +241,7 @@ def test_every_frame_of_an_episode_gives_its_pair(synthetic_root):
     assert int(first.explore_mask.sum()) == 6 and int(first.skill_mask.sum()) == 10
 
 
+@pytest.mark.slow
 def test_a_dataset_with_the_legacy_context_trains_the_same(tmp_path, synthetic_root, synthetic_episodes):
     """An old dataset carrying observation.context is read the new way: its column is ignored, and pairs
     and loss equal those of the same frames without it."""
@@ -257,6 +263,7 @@ def test_a_dataset_with_the_legacy_context_trains_the_same(tmp_path, synthetic_r
     assert torch.equal(new_policy.forward(new_batch)[0], old_policy.forward(old_batch)[0])
 
 
+@pytest.mark.slow
 def test_the_bank_keeps_the_episodes_that_reached_forward(tmp_path, distinct_root):
     """lerobot-train hands the policy the whole dataset's metadata, with --dataset.episodes too: the saved
     bank (and select_action's) is the episodes the training batches came from; eval batches add nothing."""
@@ -317,6 +324,7 @@ def test_episodes_the_policy_cannot_take_are_all_listed(tmp_path):
         make_policy(small_config(max_exploration_steps=4), ds_meta=LeRobotDatasetMetadata("l/x", root=root))
 
 
+@pytest.mark.slow
 def test_forward_does_not_mutate_the_batch(synthetic_root):
     cfg = small_config(oracle_weight=1.0)
     policy, pre, _ = build(cfg, synthetic_root)
@@ -365,6 +373,7 @@ def test_mixture_head_shapes_and_masked_nll_ignores_padding():
 
 
 @pytest.mark.parametrize(("backbone", "steps"), [("transformer", 600), ("lstm", 2000)])
+@pytest.mark.slow
 def test_overfits_a_hidden_offset_task(backbone, steps, synthetic_root, synthetic_episodes):
     """The planned via-points must reproduce the skill that depends on the hidden offset. The synthetic
     wrench carries the offset from the first reading on (a real exploration starts in free space), so the
@@ -405,6 +414,7 @@ def _rollout(policy, pre, episodes, n_steps, drop_queued: bool = False):
     return torch.stack(actions, dim=1)  # (B, n_steps, 6)
 
 
+@pytest.mark.slow
 def test_drop_queued_actions_keeps_the_exploration_and_the_plan(synthetic_root, synthetic_episodes):
     """The plan is made once from the episode's exploration and then executed (no language to re-condition
     on): the policy declares no action queue, so LeRobot's drop_queued_actions() leaves the episode alone."""
@@ -538,6 +548,7 @@ def _feature(shape, action=False):
 
 
 @pytest.mark.parametrize("lag", [1, 2])
+@pytest.mark.slow
 def test_known_latency_gives_the_encoder_the_sequence_it_saw_without_latency(
     synthetic_root, synthetic_episodes, lag
 ):

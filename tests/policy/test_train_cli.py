@@ -64,6 +64,7 @@ def _bank_episodes(policy: Seq2SeqPolicy, root: Path) -> list[int]:
         ("bc_lstm", ["--policy.history=16"], BCLSTMPolicy),
     ],
 )
+@pytest.mark.slow
 def test_lerobot_train_writes_a_checkpoint_from_pretrained_loads(
     tmp_path, distinct_root, policy_type, extra, cls
 ):
@@ -97,6 +98,7 @@ def test_accelerate_launch_two_processes_keeps_every_trained_episode(tmp_path, d
     assert _bank_episodes(policy, distinct_root) == TRAINED_EPISODES
 
 
+@pytest.mark.slow
 def test_trackio_records_our_training_metrics_offline(tmp_path, distinct_root):
     """`--trackio.enable=true --trackio.push_to_hub=false` (Trackio replaced wandb in LeRobot 0.7): every
     metric our forward returns (nll, the skill-length loss, the oracle's latent_mse) is stored at every

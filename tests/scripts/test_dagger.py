@@ -127,6 +127,7 @@ def sidecar(root: Path) -> list[dict[str, Any]]:
     return schema.read_episode_sidecar(root)
 
 
+@pytest.mark.slow
 def test_loop_adds_the_pairs_with_their_sources_and_stops_after_consecutive_successes(reference):
     cfg, state, trainer = reference
     assert state.demos == 5 and state.iteration == 3 and state.policy_successes == 2
@@ -190,6 +191,7 @@ def test_the_correction_continues_from_the_state_before_the_skill_bit_exactly(re
 
 
 @pytest.mark.parametrize("kill", ["during the fine-tune after iteration 2", "during iteration 2's rollout"])
+@pytest.mark.slow
 def test_resume_after_a_kill_gives_the_uninterrupted_run(tmp_path, reference, kill):
     ref_cfg, ref_state, _ = reference
     cfg = config(tmp_path)
@@ -224,6 +226,7 @@ def test_resume_after_a_kill_gives_the_uninterrupted_run(tmp_path, reference, ki
     assert final.demos == 5 and final.iteration == 3
 
 
+@pytest.mark.slow
 def test_max_demos_stops_after_a_last_fine_tune(tmp_path):
     trainer = FakeTrainer()
     state = dg.run_dagger(
@@ -336,6 +339,7 @@ def test_a_teleoperated_person_is_an_expert(tmp_path):
 
 
 @pytest.mark.parametrize("stop", ["streak", "max demos"])
+@pytest.mark.slow
 def test_the_result_is_a_policy_trained_from_scratch_on_every_demo(tmp_path, stop):
     kw = {"final_steps": 11} if stop == "streak" else {"final_steps": 11, "max_demos": 4, "stop_after": 5}
     trainer = FakeTrainer()
@@ -349,6 +353,7 @@ def test_the_result_is_a_policy_trained_from_scratch_on_every_demo(tmp_path, sto
     assert saved["checkpoint"] == state.checkpoint and saved["final"] is True
 
 
+@pytest.mark.slow
 def test_resume_after_a_kill_during_the_final_training_redoes_only_it(tmp_path):
     with pytest.raises(KilledError):
         dg.run_dagger(
@@ -364,6 +369,7 @@ def test_resume_after_a_kill_during_the_final_training_redoes_only_it(tmp_path):
     assert done.calls == []  # a finished run resumed again trains nothing
 
 
+@pytest.mark.slow
 def test_a_tiny_real_run_through_lerobot_train(tmp_path, capsys):
     root, out = tmp_path / "data", tmp_path / "out"
     args = [

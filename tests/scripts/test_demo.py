@@ -5,9 +5,12 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from lerobot_seq2seq.scripts.demo import main
 
 
+@pytest.mark.slow
 def test_demo_runs_end_to_end_on_the_door(tmp_path, capsys):
     out = tmp_path / "demo"
     args = ["--episodes", "2", "--steps", "4", "--batch-size", "4", "--eval-episodes", "2", "--n-envs", "2"]
@@ -31,6 +34,7 @@ def test_demo_runs_end_to_end_on_the_door(tmp_path, capsys):
     assert main(["--output-dir", str(out)]) == 1
 
 
+@pytest.mark.slow
 def test_demo_runs_the_snap_on_task(tmp_path, capsys):
     out = tmp_path / "demo_snap"
     args = ["--env", "snap_on", "--episodes", "2", "--steps", "2", "--batch-size", "4", "--eval-episodes"]

@@ -372,6 +372,7 @@ def test_lerobot_eval_agreement_seq2seq_checkpoint(tmp_path: Path, seq2seq_ckpt:
     assert theirs == [r["success"] for r in ours["episodes"]]
 
 
+@pytest.mark.slow
 def test_async_vector_env_gives_the_same_episodes() -> None:
     """Workers of an AsyncVectorEnv must register the env themselves; an episode depends on its seed only,
     not on the wave size or the vector-env kind."""
@@ -390,6 +391,7 @@ def test_async_vector_env_gives_the_same_episodes() -> None:
 # ── run-time settings of the policy config (--policy.set) ───────────────────────────────────────────────
 
 
+@pytest.mark.slow
 def test_policy_set_reaches_the_policy_and_the_record(seq2seq_ckpt: Path, tmp_path: Path) -> None:
     from lerobot_seq2seq import model_card
 

@@ -119,6 +119,7 @@ def run(argv: list[str], tmp_path: Path) -> tuple[Rrd, int]:
     return Rrd(out), code
 
 
+@pytest.mark.slow
 def test_dataset_episode_has_entities_and_one_row_per_frame(door_roots, tmp_path, capsys) -> None:
     root = door_roots["labelled"]
     ep = read_episodes(root, [1])[0]
@@ -142,6 +143,7 @@ def test_dataset_episode_has_entities_and_one_row_per_frame(door_roots, tmp_path
     assert "latent error unavailable" in capsys.readouterr().out
 
 
+@pytest.mark.slow
 def test_unlabelled_episode_with_policy_says_latent_error_unavailable(
     door_roots, policies, tmp_path, capsys
 ) -> None:
@@ -202,6 +204,7 @@ def test_live_rollout_logs_plan_contacts_and_latent_error(policies, tmp_path) ->
     assert "latent error after the last exploration step" in rrd.text("/latent/status")
 
 
+@pytest.mark.slow
 def test_live_rollout_with_render_logs_camera_frames(policies, tmp_path) -> None:
     argv = ["--policy.path", str(policies["plain"]), "--seed", "0", "--max-steps", "3", "--render"]
     rrd, code = run(argv, tmp_path)
