@@ -14,6 +14,7 @@ from lerobot.robots import RobotConfig
 from lerobot.robots.sim_robot import SimRobotConfig
 
 from dataset_tools.schema import EVAL_SEED_BASE
+from sim_envs.base_env import CONTROL_DT
 from sim_envs.lerobot_envs import Seq2SeqEnvConfig
 from sim_envs.tasks import task_names
 
@@ -37,6 +38,11 @@ class Seq2SeqSimConfig(SimRobotConfig):
             problems.append(
                 f"--robot.env.type={getattr(self.env, 'type', type(self.env).__name__)!r} is not a task of "
                 f"this plugin: expected one of {task_names()} (other envs: --robot.type=sim)"
+            )
+        elif self.env.fps != round(1 / CONTROL_DT):
+            problems.append(
+                f"--robot.env.fps={self.env.fps}, expected {round(1 / CONTROL_DT)}: the tasks step their "
+                f"controller every {CONTROL_DT:g} s, whatever the config says"
             )
         if self.task_id not in (None, 0):
             problems.append(f"--robot.task_id={self.task_id}, expected none or 0: our tasks have one variant")

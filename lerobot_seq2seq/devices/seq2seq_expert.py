@@ -92,6 +92,11 @@ class Seq2SeqExpert(Teleoperator):
     @check_if_not_connected
     def get_action(self) -> RobotAction:
         assert self.robot is not None and self._exploration is not None and self._skill is not None
+        if not self.robot.is_connected:
+            raise RuntimeError(
+                f"seq2seq_expert: its robot {self.config.robot_id!r} is not connected: connect the robot "
+                "before asking the expert for actions (lerobot-record does)"
+            )
         view = self.robot.expert_view()
         if view.episode != self._episode:  # a new episode: the exploration starts (run_expert_episode)
             self._episode = view.episode

@@ -116,6 +116,8 @@ def test_the_config_refuses_what_it_cannot_run() -> None:
         Seq2SeqSimConfig(env=other)
     with pytest.raises(ValueError, match=re.escape("--robot.seed=1000000, expected 0 <= seed < 1000000")):
         Seq2SeqSimConfig(env=DoorOpenEnvConfig(), seed=1_000_000)
+    with pytest.raises(ValueError, match=re.escape("--robot.env.fps=30, expected 10: the tasks step")):
+        Seq2SeqSimConfig(env=DoorOpenEnvConfig(fps=30))
     with pytest.raises(ValueError, match=re.escape("--teleop.robot_id is empty")):
         Seq2SeqExpertConfig(robot_id="")
 
@@ -131,6 +133,11 @@ def test_the_teleoperator_pairs_by_id_and_ids_are_unique(robot: Seq2SeqSim) -> N
     teleop = make_teleoperator_from_config(Seq2SeqExpertConfig())
     teleop.connect()
     assert isinstance(teleop, Seq2SeqExpert) and teleop.robot is robot
+    robot.disconnect()  # leaves the registry: another robot may take the id, and the expert refuses to act
+    with pytest.raises(RuntimeError, match=re.escape("its robot 'seq2seq_sim' is not connected")):
+        teleop.get_action()
+    again = Seq2SeqSim(Seq2SeqSimConfig(env=DoorOpenEnvConfig()))
+    again.disconnect()
 
 
 def test_episodes_are_seeded_in_order(robot: Seq2SeqSim) -> None:
@@ -143,31 +150,39 @@ def test_episodes_are_seeded_in_order(robot: Seq2SeqSim) -> None:
     np.testing.assert_array_equal(robot.expert_view().state, ref)
 
 
-def test_the_expert_plays_the_episode_seq2seq_dataset_record_records(robot: Seq2SeqSim) -> None:
+@pytest.mark.parametrize("task", [s.name for s in all_tasks()])
+def test_the_expert_plays_the_episode_seq2seq_dataset_record_records(task: str) -> None:
     """Through LeRobot's loop order (observe, teleop, send), the same frames as run_expert_episode: the
     same states, applied actions and phases, the episode ending where it ends, the success recorded."""
-    teleop = make_teleoperator_from_config(Seq2SeqExpertConfig())
+    env_cfg = EnvConfig.get_choice_class(task)()
+    robot = Seq2SeqSim(Seq2SeqSimConfig(env=env_cfg, seed=SEED, id=f"equal_{task}"))
+    teleop = make_teleoperator_from_config(Seq2SeqExpertConfig(robot_id=f"equal_{task}"))
+    robot.connect()
     teleop.connect()
-    start_episode(robot)
-    states, actions, phases = [], [], []
-    sent: dict[str, float] = {}
-    while not episode_ended(robot):
-        obs = robot.get_observation()
-        sent = robot.send_action(teleop.get_action())
-        states.append([obs[k] for k in schema.STATE_NAMES])
-        actions.append([sent[k] for k in schema.ACTION_NAMES])
-        phases.append(sent["phase"])
-        assert len(states) <= 200, "the episode does not end"
-    ref = run_expert_episode(get_task("door_open").make_env(), SEED)
-    assert ref.success and sent["success"] == 1.0
-    np.testing.assert_array_equal(np.array(states, dtype=np.float32), ref.states)
-    np.testing.assert_array_equal(np.array(actions, dtype=np.float32), ref.actions)
-    np.testing.assert_array_equal(np.array(phases, dtype=np.float32), ref.phases)
-    assert 0 < ref.phases.sum() < len(ref)  # both phases, exploration first (the equality above)
-    # after the end: nothing applied, and the expert asks for nothing
-    frozen = robot.expert_view().state
-    asked = teleop.get_action()
-    assert asked[END_NAME] == 1.0 and [asked[k] for k in schema.ACTION_NAMES] == [0.0] * 6
-    late = robot.send_action({**_still(schema.PHASE_SKILL), "dx": 0.01})
-    assert [late[k] for k in schema.ACTION_NAMES] == [0.0] * 6
-    np.testing.assert_array_equal(robot.expert_view().state, frozen)
+    try:
+        start_episode(robot)
+        states, actions, phases = [], [], []
+        sent: dict[str, float] = {}
+        while not episode_ended(robot):
+            obs = robot.get_observation()
+            sent = robot.send_action(teleop.get_action())
+            states.append([obs[k] for k in schema.STATE_NAMES])
+            actions.append([sent[k] for k in schema.ACTION_NAMES])
+            phases.append(sent["phase"])
+            assert len(states) <= 200, "the episode does not end"
+        ref = run_expert_episode(get_task(task).make_env(), SEED)
+        assert sent["success"] == float(ref.success)
+        np.testing.assert_array_equal(np.array(states, dtype=np.float32), ref.states)
+        np.testing.assert_array_equal(np.array(actions, dtype=np.float32), ref.actions)
+        np.testing.assert_array_equal(np.array(phases, dtype=np.float32), ref.phases)
+        assert 0 < ref.phases.sum() < len(ref)  # both phases, exploration first (the equality above)
+        # after the end: nothing applied, and the expert asks for nothing
+        frozen = robot.expert_view().state
+        asked = teleop.get_action()
+        assert asked[END_NAME] == 1.0 and [asked[k] for k in schema.ACTION_NAMES] == [0.0] * 6
+        late = robot.send_action({**_still(schema.PHASE_SKILL), "dx": 0.01})
+        assert [late[k] for k in schema.ACTION_NAMES] == [0.0] * 6
+        np.testing.assert_array_equal(robot.expert_view().state, frozen)
+    finally:
+        teleop.disconnect()
+        robot.disconnect()
