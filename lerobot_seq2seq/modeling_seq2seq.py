@@ -31,6 +31,7 @@ import torch.distributed as dist
 import torch.nn.functional as F
 from huggingface_hub import save_torch_state_dict
 from lerobot.distributed import is_main_process
+from lerobot.policies import ChunkPolicySpec
 from lerobot.policies.pretrained import PreTrainedPolicy
 from torch import Tensor, nn
 
@@ -515,9 +516,9 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
         self.ensemble = tuple(o.model for o in others)
 
     @torch.no_grad()
-    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
-        """Skill actions (B, M, 6) planned from the recorded exploration of each frame's episode (the
-        episode table, as in forward)."""
+    def plan_episodes(self, batch: dict[str, Tensor]) -> Tensor:
+        """Skill actions (B, M, 6) planned from the recorded exploration of each training frame's episode (the
+        episode table, as in forward): what the policy would execute after that exploration."""
         ep = self._episodes(batch)
         viapoints, lengths = self.plan_from_exploration(ep.explore_obs, ep.explore_act, ep.explore_lengths)
         p0 = ep.explore_act.sum(dim=1, keepdim=True)  # (B, 1, A)
@@ -526,6 +527,21 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
         return actions * valid.unsqueeze(-1)
 
     # ---- execution --------------------------------------------------------------------------------------
+
+    def chunk_inference_spec(self) -> ChunkPolicySpec:
+        """LeRobot 0.7's chunk-serving contract (lerobot-policy-server's runner): chunks of one action, each
+        from the current observation, with per-episode state kept between calls (`retains_session_state`)
+        and cleared by `reset()`. A chunk of one because the exploration must see every observation it
+        causes before the plan is made from them; the plan is then made once, at the end of the exploration,
+        and executed one step per call (`predict_action_chunk`)."""
+        return ChunkPolicySpec(prediction_steps=1, execution_steps=1, retains_session_state=True)
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict[str, Tensor], **kwargs: Any) -> Tensor:
+        """The next action of the episode as a chunk of one (B, 1, 6): `select_action` on the current
+        observation (the contract of `chunk_inference_spec`). The plan of a training frame's episode is
+        `plan_episodes`."""
+        return self.select_action(batch).unsqueeze(1)  # (B, 1, A)
 
     def reset(self) -> None:
         """Forget the envs' progress; the next select_action picks a new exploration for each env."""

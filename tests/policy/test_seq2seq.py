@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+from lerobot.inference import ObservationSnapshot, PolicyRunner
 from lerobot.policies.factory import make_policy
 
 from dataset_tools import schema
@@ -18,6 +19,7 @@ from lerobot_seq2seq import Seq2SeqConfig
 from lerobot_seq2seq.episodes import batch_fields
 from lerobot_seq2seq.mdn import MixtureDensityHead, masked_nll, mixture, mode_of_most_likely
 from lerobot_seq2seq.modeling_seq2seq import Seq2SeqPolicy
+from lerobot_seq2seq.serving import serving_contract
 from tests.policy.conftest import M_MAX, T_MAX, batch_of, build, fit, small_config, training_dataset
 from tests.policy.synthetic import make_episodes, write_dataset
 
@@ -324,7 +326,7 @@ def test_forward_does_not_mutate_the_batch(synthetic_root):
     before = {k: v.clone() for k, v in batch.items() if isinstance(v, torch.Tensor)}
     keys = set(batch)
     policy.forward(batch)
-    policy.predict_action_chunk(batch)
+    policy.plan_episodes(batch)
     assert set(batch) == keys
     for k, v in before.items():
         assert torch.equal(batch[k], v), k
@@ -378,7 +380,7 @@ def test_overfits_a_hidden_offset_task(backbone, steps, synthetic_root, syntheti
     starts = np.cumsum([0] + [len(ep["actions"]) for ep in synthetic_episodes])[:-1]
     batch = pre(batch_of(ds, [int(s) for s in starts]))  # one frame per episode
     fit(policy, batch, steps)
-    chunk = policy.predict_action_chunk(batch)  # (B, M, 6)
+    chunk = policy.plan_episodes(batch)  # (B, M, 6)
     assert chunk.shape == (len(synthetic_episodes), M_MAX, 6)
     ep = policy._episodes(batch)
     viapoints, lengths = policy.plan_from_exploration(ep.explore_obs, ep.explore_act, ep.explore_lengths)
@@ -415,6 +417,48 @@ def test_drop_queued_actions_keeps_the_exploration_and_the_plan(synthetic_root, 
     assert policy.planned_viapoints is not None and policy.count_queued_actions() == 0
     dropped = _rollout(policy, pre, synthetic_episodes[:2], T_MAX + M_MAX, drop_queued=True)
     assert torch.equal(plain, dropped)
+
+
+def test_lerobot_chunk_runner_runs_the_episode_as_select_action(distinct_root, synthetic_episodes):
+    """LeRobot's chunk runner (what lerobot-policy-server runs) takes the policy by its own contract
+    (`chunk_inference_spec`: chunks of one action) and gives, observation by observation, the actions of
+    select_action in-process: the exploration, then the plan made once. reset(full=True), the server's
+    `reset` control, starts a new episode; reset(full=False), its `invalidate`, keeps the plan."""
+    cfg = small_config(bank_seed=3)
+    policy, pre, post = build(cfg, distinct_root)
+    policy.eval()
+    contract = serving_contract("door_open")
+    runner = PolicyRunner(
+        policy, pre, post, action_interval=0.1, features=contract.features, action_feature=contract.action
+    )
+    assert (runner.capabilities.prediction_steps, runner.capabilities.execution_steps) == (1, 1)
+    episode, n = synthetic_episodes[0], T_MAX + M_MAX
+
+    def served(steps: int = n, invalidate_at: int | None = None) -> torch.Tensor:
+        runner.reset(full=True)
+        actions = []
+        for t in range(steps):
+            if t == invalidate_at:
+                runner.reset(full=False)
+            state = np.asarray(episode["states"][min(t, len(episode["states"]) - 1)], dtype=np.float32)
+            chunk = runner.predict(ObservationSnapshot({schema.OBS_STATE: state}, 0.0, ""))
+            actions.append(chunk.canonical_actions[0])  # (6,)
+        return torch.stack(actions)  # (steps, 6)
+
+    def reseed() -> None:  # the same bank draws
+        policy._generator = torch.Generator().manual_seed(cfg.bank_seed)
+
+    reseed()
+    local = _rollout(policy, pre, [episode], n)[0]  # (n, 6)
+    reseed()
+    served(steps=T_MAX // 2)  # an episode cut short: reset() forgets it
+    reseed()
+    assert torch.allclose(served(), local, atol=1e-6)
+    assert policy.planned_lengths is not None and int(policy.planned_lengths[0]) > 0
+    reseed()
+    assert torch.allclose(served(invalidate_at=T_MAX + 2), local, atol=1e-6)
+    other = served()  # the next draw: another exploration of this bank
+    assert not torch.allclose(other, local, atol=1e-6)
 
 
 def test_select_action_explores_then_executes_a_plan_per_env(synthetic_root, synthetic_episodes):
