@@ -188,6 +188,17 @@ class Seq2SeqConfig(PreTrainedConfig):
             "Robustness"); 0 disables it. A side effect, measured: with it the policy also reads the
             contact from the probe's pose, so that on the door it keeps ~95% with the wrench withheld
             (without it ~4-12%; docs/results.md, "Touch ablation").
+        augment_planar: the planar symmetry augmentation (issue 26, lever 3; lerobot_seq2seq/symmetry.py): in
+            training each (exploration, skill) pair is shown under its own rigid transform of the whole scene,
+            a shift (dx, dy) and a turn dyaw about the vertical through the episode's start, drawn uniformly
+            within +-(max |dx| m, max |dy| m, max |dyaw| rad): poses, velocities, the world-frame wrench, the
+            actions and the via-points move together, which is another valid demonstration as far as the
+            physics goes (the replay test, tests/policy/test_symmetry.py, and its stated limits). Default
+            [0, 0, 0], off. Not with oracle_weight > 0 (the policy does not keep the hidden-state label's
+            standardisation, so it cannot move the label with the scene).
+        augment_planar_up: the world's vertical (+z) in the task's reference tool frame, R_ref^T e_z: the
+            axis the orientation coordinates turn about. Default (0, 0, -1), a tool pointing down, as in
+            both simulated tasks.
         encoder_features: geometry features of the exploration appended to each encoder token (the policy's
             own preprocessing; the dataset keeps its 18-D observation), each standardised per exploration
             step with statistics fixed from the training data at creation (`Seq2Seq.feature_loc/scale`):
@@ -269,6 +280,8 @@ class Seq2SeqConfig(PreTrainedConfig):
     augment_wrench_bias: list[float] = field(default_factory=lambda: [0.0, 0.0])
     augment_wrench_noise: list[float] = field(default_factory=lambda: [0.3, 0.01])
     augment_wrench_scale: float = 0.15
+    augment_planar: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
+    augment_planar_up: list[float] = field(default_factory=lambda: [0.0, 0.0, -1.0])
     encoder_features: list[str] = field(default_factory=lambda: ["pose_increment", "pose_from_start"])
     encoder_feature_floor: list[float] = field(default_factory=lambda: [5e-4, 3e-3])
     observation_latency_steps: int = 0
@@ -340,6 +353,27 @@ class Seq2SeqConfig(PreTrainedConfig):
             "augment_wrench_scale",
             self.augment_wrench_scale,
             "a float in [0, 1]",
+        )
+        _require(
+            len(self.augment_planar) == 3
+            and all(0.0 <= float(v) < float("inf") for v in self.augment_planar),
+            "augment_planar",
+            self.augment_planar,
+            "three finite floats >= 0: (max |dx| m, max |dy| m, max |dyaw| rad)",
+        )
+        up_norm = sum(float(v) ** 2 for v in self.augment_planar_up) ** 0.5
+        _require(
+            len(self.augment_planar_up) == 3 and abs(up_norm - 1.0) < 1e-6,
+            "augment_planar_up",
+            self.augment_planar_up,
+            "a unit 3-vector: the world's +z in the reference tool frame (0, 0, -1 for a tool pointing down)",
+        )
+        _require(
+            self.oracle_weight == 0.0 or not any(self.augment_planar),
+            "augment_planar",
+            self.augment_planar,
+            "[0, 0, 0] when oracle_weight > 0 (the hidden-state label cannot be moved with the scene: its "
+            "standardisation is not kept by the policy); use it with plain Seq2Seq",
         )
         for name in ("augment_wrench_bias", "augment_wrench_noise"):
             value = getattr(self, name)

@@ -14,7 +14,9 @@ Departures from the paper, all flagged where they happen:
 - the skill length M is predicted from z_T (a classifier over 1..max_skill_steps), so it need not be fixed;
 - Eq. 6's sum over steps is averaged over valid steps;
 - before exploring, the policy servoes to the pose its chosen exploration started from when the robot starts
-  elsewhere (`Seq2SeqConfig.homing`; the paper's robot starts at home).
+  elsewhere (`Seq2SeqConfig.homing`; the paper's robot starts at home);
+- optionally, training pairs are shown under random rigid planar transforms of the whole scene
+  (`Seq2SeqConfig.augment_planar`, lerobot_seq2seq/symmetry.py; off by default).
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from .mdn import MixtureDensityHead, masked_nll, mixture, mode_of_most_likely
 from .model_card import ModelCardMixin
 from .planner import GreedyTransformerPlanner
 from .processor_seq2seq import state_standardizer
+from .symmetry import PlanarTransforms, transform_actions, transform_relative, transform_states
 
 logger = logging.getLogger(__name__)
 
@@ -415,6 +418,8 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
             self._mark_seen(rows)
         assert self._table is not None
         ep = self._table.batch(rows)
+        if self.training and any(self.config.augment_planar):
+            ep = self._planar_augmented(ep)
         hidden = None
         if schema.HIDDEN_STATE in batch and self.config.oracle_weight > 0:
             hidden = batch[schema.HIDDEN_STATE].reshape(-1, schema.HIDDEN_DIM)  # (B, 3)
@@ -423,6 +428,35 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
         if "latent_mse" in parts:
             loss = loss + self.config.oracle_weight * parts["latent_mse"]  # Eq. 7
         return loss, {k: float(v.detach()) for k, v in parts.items()}
+
+    def _planar_augmented(self, ep: EpisodeBatch) -> EpisodeBatch:
+        """The pairs of `ep`, each under its own random planar transform (Seq2SeqConfig.augment_planar,
+        symmetry.py), drawn from torch's generator (lerobot-train's --seed). Observations are transformed in
+        physical units and standardised again; padding is left as it was."""
+        cfg = self.config
+        B = ep.explore_obs.shape[0]
+        rng = np.random.default_rng(int(torch.randint(0, 2**62, (1,))))
+        tf = PlanarTransforms.sample(
+            B, (cfg.augment_planar[0], cfg.augment_planar[1], cfg.augment_planar[2]), rng
+        )
+        up = (cfg.augment_planar_up[0], cfg.augment_planar_up[1], cfg.augment_planar_up[2])
+        dev, dt = ep.explore_obs.device, ep.explore_obs.dtype
+        loc, scale = self.state_loc.to(dev), self.state_scale.to(dev)  # (O,), (O,)
+        obs = (self._physical(ep.explore_obs)).cpu().double().numpy()  # (B, T, O) physical
+        start = obs[:, 0, schema.POSE_SLICE]  # (B, 6) the episode's first EE pose
+        new_obs = torch.from_numpy(transform_states(obs, tf, up)).to(dev, dt) * scale + loc  # (B, T, O)
+        act = torch.from_numpy(transform_actions(ep.explore_act.cpu().double().numpy(), start, tf, up))
+        prev = torch.from_numpy(transform_relative(ep.skill_prev.cpu().double().numpy(), start, tf, up))
+        target = torch.from_numpy(transform_relative(ep.skill_target.cpu().double().numpy(), start, tf, up))
+        e_mask, s_mask = ep.explore_mask.unsqueeze(-1), ep.skill_mask.unsqueeze(-1)  # (B, T, 1), (B, M, 1)
+        return EpisodeBatch(
+            explore_obs=torch.where(e_mask, new_obs, ep.explore_obs),
+            explore_act=torch.where(e_mask, act.to(dev, dt), ep.explore_act),
+            explore_mask=ep.explore_mask,
+            skill_prev=torch.where(s_mask, prev.to(dev, dt), ep.skill_prev),
+            skill_target=torch.where(s_mask, target.to(dev, dt), ep.skill_target),
+            skill_mask=ep.skill_mask,
+        )
 
     # ---- the exploration bank ---------------------------------------------------------------------------
 
