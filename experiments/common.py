@@ -121,6 +121,14 @@ VARIANTS: dict[str, Variant] = {
             "seq2seq_v040_3000",
             steps=3000,
         ),
+        # lever 3: the planar symmetry augmentation, shifts up to 10 mm, turns up to 5 deg (0.087 rad), within
+        # the limits the replay test holds for the snap-on (lerobot_seq2seq/symmetry.py)
+        Variant(
+            "Seq2Seq (0.4.0 defaults; planar augmentation)",
+            "seq2seq",
+            (*pinned("0.4.0"), "--policy.augment_planar=[0.01,0.01,0.087]"),
+            "seq2seq_v040_planar",
+        ),
         # demonstrations recorded under every perturbation (`table.py --data-randomize realistic`): longer
         # episodes, as the door's "longer episodes" variant (start jitter lengthens the exploration)
         Variant(
