@@ -29,6 +29,7 @@ from torch import Tensor
 import lerobot_policy_seq2seq  # noqa: F401  registers policies and envs
 from dataset_tools import schema
 from lerobot_seq2seq.scripts import eval as ev
+from sim_envs.tasks.registry import get_task
 from tests.scripts.conftest import save_processors
 
 REPO = Path(__file__).resolve().parents[2]
@@ -120,45 +121,57 @@ N_AGREE, WAVE = 4, 2
 FRAME = (24, 32)  # (H, W) of the stubbed frames lerobot-eval writes its videos from
 
 
-@pytest.fixture(scope="module")
-def expert_records() -> list[Any]:
-    import gymnasium as gym
-
+def _expert_records(task: str) -> list[Any]:
     from sim_envs.experts import run_expert_episode
 
-    env = gym.make("Seq2Seq/DoorOpen-v0")
+    env = get_task(task).make_env()
     try:
         return [run_expert_episode(env, s) for s in ev.eval_seeds(EVAL_SEED, N_AGREE)]
     finally:
         env.close()
 
 
-@pytest.fixture(scope="module")
-def replay_ckpt(tmp_path_factory: pytest.TempPathFactory, expert_records: list[Any]) -> tuple[Path, list]:
-    """Expert actions for episodes 0, 1, 3; nothing (hold still) for episode 2."""
+def _replay_checkpoint(records: list[Any], out: Path) -> tuple[Path, list]:
+    """A checkpoint that replays the expert's actions for episodes 0, 1, 3 and holds still in episode 2."""
     cfg = EvalReplayConfig(n_plans=N_AGREE, wave_size=WAVE, device="cpu")
     cfg.input_features = {schema.OBS_STATE: PolicyFeature(type=FeatureType.STATE, shape=(18,))}
     cfg.output_features = {schema.ACTION: PolicyFeature(type=FeatureType.ACTION, shape=(6,))}
     policy = EvalReplayPolicy(cfg)
     expected = []
-    for j, rec in enumerate(expert_records):
+    for j, rec in enumerate(records):
         if j == 2:
             expected.append(False)
             continue
         policy.plans[j, : len(rec.actions)] = torch.from_numpy(rec.actions)
         expected.append(bool(rec.success))
-    out = tmp_path_factory.mktemp("replay") / "pretrained_model"
+    out = out / "pretrained_model"
     policy.save_pretrained(out)
     save_processors(cfg, out)
     return out, expected
 
 
+@pytest.fixture(scope="module")
+def expert_records() -> list[Any]:
+    return _expert_records("door_open")
+
+
+@pytest.fixture(scope="module")
+def replay_ckpt(tmp_path_factory: pytest.TempPathFactory, expert_records: list[Any]) -> tuple[Path, list]:
+    """The door's expert actions for episodes 0, 1, 3; nothing (hold still) for episode 2."""
+    return _replay_checkpoint(expert_records, tmp_path_factory.mktemp("replay"))
+
+
 def _lerobot_eval(
-    cmd: list[str], ckpt: Path, out: Path, extra: tuple[str, ...] = (), async_envs: bool = False
+    cmd: list[str],
+    ckpt: Path,
+    out: Path,
+    extra: tuple[str, ...] = (),
+    async_envs: bool = False,
+    task: str = "door_open",
 ) -> list[bool]:
     args = [
         f"--policy.path={ckpt}",
-        "--env.type=door_open",
+        f"--env.type={task}",
         f"--eval.n_episodes={N_AGREE}",
         f"--eval.batch_size={WAVE}",
         "--policy.device=cpu",
@@ -193,9 +206,9 @@ def _launcher(import_test_policy: bool) -> list[str]:
     return [sys.executable, "-c", "; ".join(lines)]
 
 
-def _ours(ckpt: Path, tmp: Path) -> dict[str, Any]:
+def _ours(ckpt: Path, tmp: Path, task: str = "door_open") -> dict[str, Any]:
     cfg = ev.EvalConfig(
-        policy_path=str(ckpt), episodes=N_AGREE, seed=EVAL_SEED, n_envs=WAVE, output_dir=str(tmp),
+        policy_path=str(ckpt), env=task, episodes=N_AGREE, seed=EVAL_SEED, n_envs=WAVE, output_dir=str(tmp),
         progress=False,
     )  # fmt: skip
     return ev.evaluate(cfg)
@@ -333,6 +346,18 @@ def test_lerobot_eval_agreement_replay_policy(tmp_path: Path, replay_ckpt: tuple
         f"--eval.batch_size={WAVE}"
     )
     theirs = _lerobot_eval(_launcher(import_test_policy=True), ckpt, tmp_path / "lerobot", async_envs=True)
+    assert theirs == expected
+
+
+@pytest.mark.slow
+def test_lerobot_eval_agreement_on_the_snap_on(tmp_path: Path) -> None:
+    """`lerobot-eval --env.type=snap_on` gives seq2seq-eval's outcome for every seed (the replayed expert
+    mounts the socket in episodes 0, 1, 3; holding still fails episode 2)."""
+    ckpt, expected = _replay_checkpoint(_expert_records("snap_on"), tmp_path / "replay")
+    assert expected == [True, True, False, True], "fixture: the expert should solve these seeds"
+    ours = _ours(ckpt, tmp_path / "ours", task="snap_on")
+    assert [r["success"] for r in ours["episodes"]] == expected
+    theirs = _lerobot_eval(_launcher(import_test_policy=True), ckpt, tmp_path / "lerobot", task="snap_on")
     assert theirs == expected
 
 
