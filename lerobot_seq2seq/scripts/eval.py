@@ -55,6 +55,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from dataset_tools import schema
+from lerobot_seq2seq.scripts.help_format import DefaultsHelpFormatter
 from lerobot_seq2seq.scripts.stats import SuccessRate, mean_or_nan
 
 EXPERT = "expert"  # --policy.path expert: the task's scripted exploration + oracle skill pair
@@ -103,6 +104,26 @@ def training_dataset_root(policy_path: str | Path) -> Path | None:
 
         return Path(HF_LEROBOT_HOME) / str(ds["repo_id"])
     return None
+
+
+def recorded_task(root: str | Path) -> str | None:
+    """The task a dataset was recorded on (`env` of its meta/seq2seq_info.json, which seq2seq-dataset record
+    and lerobot-record's conversion write); None when it does not say (e.g. converted real-robot logs)."""
+    info_path = Path(root) / schema.DATASET_SIDECAR
+    if not info_path.is_file():
+        return None
+    env = json.loads(info_path.read_text()).get("env")
+    return str(env) if env else None
+
+
+def check_task(env: str, policy_path: str, dataset_root: str | Path) -> None:
+    """Raise EvalError when the checkpoint's training dataset was recorded on another task than `env`."""
+    trained_on = recorded_task(dataset_root)
+    if trained_on is not None and trained_on != env:
+        raise EvalError(
+            f"{policy_path} was trained on {trained_on} (its dataset {dataset_root}), not on --env {env}: "
+            f"pass --env {trained_on}, or --no-seed-check to evaluate it on another task anyway"
+        )
 
 
 def check_disjoint(seeds: Sequence[int], dataset_root: str | Path) -> None:
@@ -555,6 +576,8 @@ def evaluate(cfg: EvalConfig, policy: BatchPolicy | None = None) -> dict[str, An
         dataset_root = None
     elif dataset_root is not None:
         check_disjoint(seeds, dataset_root)
+        if not is_expert and policy is None:
+            check_task(cfg.env, cfg.policy_path, dataset_root)
     elif not is_expert:
         logger.warning(
             "the training dataset of %s is unknown (no train_config.json): the evaluation seeds are held out "
@@ -700,7 +723,8 @@ def write_outputs(output_dir: Path, out: dict[str, Any]) -> None:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="seq2seq-eval",
-        description="Success rate (95%% Wilson interval), contact forces and episode times of a policy over "
+        formatter_class=DefaultsHelpFormatter,
+        description="Success rate (95% Wilson interval), contact forces and episode times of a policy over "
         "seeded held-out episodes on gymnasium vector envs.",
     )
     who = p.add_mutually_exclusive_group(required=True)
@@ -708,18 +732,18 @@ def build_parser() -> argparse.ArgumentParser:
         "--policy.path", "--policy-path", dest="policy_path", help="checkpoint folder, or 'expert'"
     )
     who.add_argument("--expert", action="store_true", help="evaluate the scripted expert pair")
-    p.add_argument("--env", default="door_open")
-    p.add_argument("--episodes", type=int, default=200)
+    p.add_argument("--env", default="door_open", help="task of the registry (sim_envs/tasks)")
+    p.add_argument("--episodes", type=int, default=200, help="held-out episodes")
     p.add_argument("--seed", type=int, default=0, help="episode j uses seed EVAL_SEED_BASE + seed + j")
     p.add_argument("--n-envs", type=int, default=4, help="envs stepping together (the wave size)")
     p.add_argument("--async", dest="use_async", action="store_true", help="AsyncVectorEnv (one process/env)")
     p.add_argument("--output-dir", default=None, help="default: outputs/eval/<date>_<time>_<policy>")
-    p.add_argument("--device", default="cpu")
+    p.add_argument("--device", default="cpu", help="torch device of the policy")
     p.add_argument("--dataset-root", default=None, help="training dataset to check the seeds against")
     p.add_argument(
         "--no-seed-check",
         action="store_true",
-        help="do not check the seeds against the training dataset (e.g. the dataset is on another machine)",
+        help="do not check the seeds and the task against the training dataset (e.g. on another machine)",
     )
     p.add_argument(
         "--randomize",
@@ -751,7 +775,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="a run-time setting of the checkpoint's policy config, e.g. observation_latency_steps=1 (the "
         "robot's known observation latency); repeatable",
     )
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return p
 
 

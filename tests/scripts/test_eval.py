@@ -332,6 +332,25 @@ def test_refuses_overlapping_seeds(tmp_path: Path, capsys: pytest.CaptureFixture
         ev.evaluate(ev.EvalConfig(policy_path=str(ckpt), episodes=2, seed=0, progress=False))
 
 
+def test_a_checkpoint_is_refused_for_a_task_it_was_not_trained_on(tmp_path: Path) -> None:
+    root = tmp_path / "ds"
+    (root / "meta").mkdir(parents=True)
+    (root / schema.DATASET_SIDECAR).write_text(json.dumps({"env": "snap_on", "seed": 0, "attempts": 3}))
+    ckpt = tmp_path / "ckpt"
+    ckpt.mkdir()
+    (ckpt / "train_config.json").write_text(json.dumps({"dataset": {"root": str(root)}}))
+    out = tmp_path / "o"
+    msg = re.escape(
+        f"was trained on snap_on (its dataset {root}), not on --env door_open: pass --env snap_on"
+    )
+    with pytest.raises(ev.EvalError, match=msg):
+        ev.evaluate(ev.EvalConfig(policy_path=str(ckpt), env="door_open", episodes=2, output_dir=str(out)))
+    assert not out.exists()  # refused before anything is loaded or written
+    assert ev.recorded_task(root) == "snap_on"
+    (root / schema.DATASET_SIDECAR).write_text(json.dumps({"created_by": "convert"}))
+    assert ev.recorded_task(root) is None  # a dataset that does not say: not checked
+
+
 # ── agreement with lerobot-eval ─────────────────────────────────────────────────────────────────────────
 
 
