@@ -22,6 +22,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Final, Literal
 
+from sim_envs.tasks.registry import task_names
+
 Algo = Literal["sac", "td3"]
 Start = Literal["home", "explored"]
 STARTS: Final = ("home", "explored")
@@ -115,6 +117,8 @@ class RLConfig:
 
     def __post_init__(self) -> None:
         problems: list[str] = []
+        if self.task not in task_names():
+            problems.append(f"task={self.task!r}, expected one of {', '.join(task_names())}")
         if self.method not in METHODS:
             problems.append(f"method={self.method!r}, expected one of {', '.join(METHODS)}")
         if self.reward_type not in REWARD_TYPES:

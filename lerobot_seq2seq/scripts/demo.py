@@ -143,8 +143,20 @@ def main(argv: list[str] | None = None) -> int:
     from dataset_tools.record import record
     from lerobot_seq2seq.scripts.eval import EvalConfig, evaluate
 
-    if args.env not in sim_envs.task_names():
-        print(f"error: --env {args.env!r} is not a task; expected one of {', '.join(sim_envs.task_names())}")
+    problems = (
+        []
+        if args.env in sim_envs.task_names()
+        else [f"--env {args.env!r} is not a task; expected one of {', '.join(sim_envs.task_names())}"]
+    )
+    for flag, value in (("--episodes", args.episodes), ("--steps", args.steps),
+                        ("--eval-episodes", args.eval_episodes), ("--n-envs", args.n_envs),
+                        ("--batch-size", args.batch_size)):  # fmt: skip
+        if value is not None and value < 1:
+            problems.append(f"{flag} {value}, expected >= 1")
+    if args.seed < 0:
+        problems.append(f"--seed {args.seed}, expected >= 0")
+    if problems:  # every problem at once, before anything is written
+        print("seq2seq-demo: error: " + "; ".join(problems), file=sys.stderr)
         return 1
     spec = sim_envs.get_task(args.env)
     try:
@@ -152,13 +164,17 @@ def main(argv: list[str] | None = None) -> int:
         if not args.no_oracle:
             configs["Seq2Seq-Oracle"] = config_for(spec.name, "seq2seq_oracle")
     except FileNotFoundError as exc:
-        print(f"error: {exc}")
+        print(f"seq2seq-demo: error: {exc}", file=sys.stderr)
         return 1
     default_out = Path("outputs/demo") if spec.name == "door_open" else Path(f"outputs/demo_{spec.name}")
     out = (args.output_dir or default_out).absolute()
     if out.exists():
         if not args.overwrite:
-            print(f"error: {out} exists; pass --overwrite to replace it or --output-dir to choose another")
+            print(
+                f"seq2seq-demo: error: {out} exists; pass --overwrite to replace it or --output-dir to "
+                "choose another",
+                file=sys.stderr,
+            )
             return 1
         shutil.rmtree(out)
     out.mkdir(parents=True)

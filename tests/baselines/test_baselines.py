@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import torch
 
+from lerobot_seq2seq.baselines import cli
 from lerobot_seq2seq.baselines.config import METHODS, RLConfig
 from lerobot_seq2seq.baselines.curves import read_curve
 from lerobot_seq2seq.baselines.demos import expert_demos
@@ -186,6 +187,15 @@ def test_config_collects_every_problem() -> None:
         assert part in msg
     with pytest.raises(ValueError, match="learns from demonstrations: demos=0"):
         RLConfig(method="sqil", demos=0)
+    with pytest.raises(ValueError, match="task='door', expected one of door_open, snap_on"):
+        RLConfig(method="sac_mdp", task="door")
+
+
+def test_the_cli_refuses_an_unknown_task_without_writing_the_run(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "run"
+    assert cli.main(["train", "--method", "sac_mdp", "--task", "door", "--output-dir", str(out)]) == 1
+    assert "task='door', expected one of door_open, snap_on" in capsys.readouterr().err
+    assert not out.exists()
 
 
 def test_update_to_data_ratio_maps_to_sb3_frequencies() -> None:

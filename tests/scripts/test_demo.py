@@ -47,4 +47,14 @@ def test_demo_runs_the_snap_on_task(tmp_path, capsys):
 
 def test_demo_refuses_an_unknown_task(tmp_path, capsys):
     assert main(["--env", "nope", "--output-dir", str(tmp_path / "x")]) == 1
-    assert "--env 'nope' is not a task; expected one of door_open, snap_on" in capsys.readouterr().out
+    assert "--env 'nope' is not a task; expected one of door_open, snap_on" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+def test_demo_lists_every_bad_argument_before_writing_anything(tmp_path, capsys):
+    out = tmp_path / "x"
+    assert main(["--episodes", "-2", "--steps", "0", "--seed", "-1", "--output-dir", str(out)]) == 1
+    err = capsys.readouterr().err
+    for part in ("--episodes -2, expected >= 1", "--steps 0, expected >= 1", "--seed -1, expected >= 0"):
+        assert part in err
+    assert not out.exists()  # nothing to block the retry
