@@ -24,6 +24,7 @@ to it, and the latent error is reported as not meaningful.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -839,7 +840,33 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         )
     if args.render and args.root is not None:
         p.error("--render only applies to a live rollout (no --root): recorded episodes have no camera here")
+    if not has_display() and not (args.save or args.serve):
+        if args.spawn:
+            p.error(
+                "--spawn needs a display (DISPLAY / WAYLAND_DISPLAY unset): pass --save OUT.rrd or --serve"
+            )
+        args.save = str(default_save_path(args))
+        print(
+            f"seq2seq-replay: no display (DISPLAY / WAYLAND_DISPLAY unset): writing the recording to "
+            f"{args.save} "
+            f"instead of spawning a viewer; open it with `rerun {args.save}` where there is a display",
+            file=sys.stderr,
+        )
     return args
+
+
+def has_display() -> bool:
+    """Whether a native viewer can open here: always on macOS and Windows, with X11 or Wayland on Linux."""
+    return not sys.platform.startswith("linux") or bool(
+        os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
+    )
+
+
+def default_save_path(args: argparse.Namespace) -> Path:
+    """Where a recording goes when no viewer can open: outputs/replay/<dataset>_ep<N>.rrd for a recorded
+    episode, outputs/replay/<env>_seed<S>.rrd for a live rollout."""
+    name = f"{args.root.name}_ep{args.episode}" if args.root is not None else f"{args.env}_seed{args.seed}"
+    return Path("outputs") / "replay" / f"{name}.rrd"
 
 
 def replay(args: argparse.Namespace) -> Trace:

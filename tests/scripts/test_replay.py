@@ -266,3 +266,20 @@ def test_snap_on_episode_draws_rail_socket_and_latch(tmp_path) -> None:
     } <= rrd.static
     assert rrd.rows["/world/tool/panda_tool"] == rrd.rows["/world/tool/panda_latch"] == T
     assert not any("cabin" in e or "door" in e for e in rrd.entities)
+
+
+def test_without_a_display_the_recording_is_saved_instead_of_spawning_a_viewer(monkeypatch, capsys) -> None:
+    monkeypatch.setattr(sys, "platform", "linux")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    args = replay.parse_args(["--root", "data/door_open", "--episode", "3"])
+    assert args.save == str(Path("outputs") / "replay" / "door_open_ep3.rrd")
+    assert "no display" in capsys.readouterr().err
+    args = replay.parse_args(["--policy.path", "ckpt", "--env", "snap_on", "--seed", "7"])
+    assert args.save == str(Path("outputs") / "replay" / "snap_on_seed7.rrd")
+    assert replay.parse_args(["--root", "d", "--save", "x.rrd"]).save == "x.rrd"  # a choice is kept
+    with pytest.raises(SystemExit):
+        replay.parse_args(["--root", "d", "--spawn"])
+    assert "--spawn needs a display" in capsys.readouterr().err
+    monkeypatch.setenv("DISPLAY", ":0")
+    assert replay.parse_args(["--root", "d"]).save is None  # a display: the viewer spawns
