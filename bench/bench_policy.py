@@ -124,14 +124,10 @@ def main() -> None:
         ds_meta=meta,
     ).eval()
 
-    # The geometry features of the exploration (Seq2SeqConfig.encoder_features, issue 26): 12 more channels.
-    s2s_geo = make_policy(
-        Seq2SeqConfig(
-            device="cpu",
-            max_exploration_steps=30,
-            max_skill_steps=50,
-            encoder_features=["pose_increment", "pose_from_start"],
-        ),
+    # The 0.3.0 encoder, without the exploration's geometry features (12 channels fewer; the 0.4.0 default has
+    # them, Seq2SeqConfig.encoder_features): issue 26's goal is a plan at most 1.5x the 0.3.0 one.
+    s2s_plain = make_policy(
+        Seq2SeqConfig(device="cpu", max_exploration_steps=30, max_skill_steps=50, encoder_features=[]),
         ds_meta=meta,
     ).eval()
 
@@ -146,15 +142,15 @@ def main() -> None:
             t_ref = timeit(stepwise, repeats=30)
             t_act = timeit(lambda: act_pol.predict_action_chunk(batch_act), repeats=30)
             t_one = timeit(lambda: s2s_1.plan_from_exploration(obs, act, lengths), repeats=30)
-            t_geo = timeit(lambda: s2s_geo.plan_from_exploration(obs, act, lengths), repeats=30)
+            t_plain = timeit(lambda: s2s_plain.plan_from_exploration(obs, act, lengths), repeats=30)
             s2s.model._planner.native = False  # the same planner's PyTorch loop
             t_torch = timeit(lambda: s2s.plan_from_exploration(obs, act, lengths), repeats=30)
             s2s.model._planner.native = True
         print(f"torch threads {n_threads}: seq2seq {t_s2s * 1e3:7.2f} ms   ACT {t_act * 1e3:7.2f} ms   "
               f"ACT / seq2seq {t_act / t_s2s:5.2f} x   (PyTorch planner loop {t_torch * 1e3:5.2f} ms, "
               f"stepwise loop {t_ref * 1e3:6.2f} ms, 1 decoder layer {t_one * 1e3:5.2f} ms)")  # fmt: skip
-        print(f"    with encoder_features [pose_increment, pose_from_start] {t_geo * 1e3:6.2f} ms = "
-              f"{t_geo / t_s2s:4.2f} x the default, ACT / it {t_act / t_geo:5.2f} x")  # fmt: skip
+        print(f"    the 0.3.0 encoder (encoder_features=[]) {t_plain * 1e3:6.2f} ms: the default is "
+              f"{t_s2s / t_plain:4.2f} x it")  # fmt: skip
     torch.set_num_threads(threads)
 
     # ---- (2) training throughput ----------------------------------------------------------------------
