@@ -7,7 +7,8 @@ robot `seq2seq_sim` and teleoperator `seq2seq_expert` (lerobot_seq2seq/devices: 
 scripted expert).
 """
 
-import lerobot_seq2seq  # registers the policy configs
+import lerobot_seq2seq.configuration_bc_lstm  # registers bc_lstm
+import lerobot_seq2seq.configuration_seq2seq  # registers seq2seq
 import lerobot_seq2seq.devices  # noqa: F401  registers the robot and teleoperator configs
 import sim_envs.lerobot_envs  # noqa: F401  registers the EnvConfigs and gymnasium ids
 from lerobot_seq2seq import configuration_state_only  # noqa: F401  act_state, diffusion_state (imports ACT)

@@ -14,8 +14,6 @@ import math
 import sys
 from pathlib import Path
 
-from lerobot_seq2seq.selection import DEFAULT_TOLERANCE, select_checkpoint
-
 
 def parse(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(
@@ -30,8 +28,9 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     )
     ap.add_argument(
         "--tolerance",
-        default=f"{1000 * DEFAULT_TOLERANCE[0]:g},{math.degrees(DEFAULT_TOLERANCE[1]):g}",
-        help="the skill's tolerance 'mm,deg' of the plan error (default: %(default)s, the snap-on's)",
+        default=None,
+        help="the skill's tolerance 'mm,deg' of the plan error (default: the snap-on's, "
+        "lerobot_seq2seq.selection.DEFAULT_TOLERANCE)",
     )
     ap.add_argument(
         "--all-coordinates",
@@ -40,6 +39,10 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
     )
     ap.add_argument("--device", default="cpu", help="torch device (default: %(default)s)")
     args = ap.parse_args(argv)
+    if args.tolerance is None:
+        if not args.run.is_dir():
+            ap.error(f"{args.run} is not a folder: expected a lerobot-train output folder")
+        return args
     try:
         mm, deg = (float(v) for v in args.tolerance.split(","))
     except ValueError:
@@ -54,9 +57,16 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
+    # after parsing: the selection loads torch and LeRobot (~5 s), which --help and a usage error must not
+    from lerobot_seq2seq.selection import DEFAULT_TOLERANCE, select_checkpoint
+
     try:
         sel = select_checkpoint(
-            args.run, args.dataset_root, args.tolerance, args.device, planar=not args.all_coordinates
+            args.run,
+            args.dataset_root,
+            args.tolerance or DEFAULT_TOLERANCE,
+            args.device,
+            planar=not args.all_coordinates,
         )
     except (FileNotFoundError, ValueError) as e:
         print(f"seq2seq-select: {e}", file=sys.stderr)
