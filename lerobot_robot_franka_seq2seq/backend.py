@@ -57,7 +57,13 @@ class Backend(Protocol):
     def start_tracking(self) -> None:
         """Start the impedance tracker with its target at the current pose."""
 
+    def start_guiding(self) -> None:
+        """Zero stiffness (the arm floats, gravity compensated): an expert moves it by hand."""
+
     def set_target(self, position: np.ndarray, quaternion: np.ndarray) -> None: ...
+
+    def move_to(self, position: np.ndarray, quaternion: np.ndarray) -> None:
+        """A point-to-point motion to a base-frame pose, blocking until it is reached."""
 
     def stop(self) -> str | None:
         """Stop any motion and wait until it has ended; the error that ended it early, if any."""
@@ -140,11 +146,20 @@ class FrankyBackend:
         return fr.Affine(np.asarray(position, dtype=np.float64), np.array([x, y, z, w]))
 
     def start_tracking(self) -> None:
+        self._start(self.config.translational_stiffness, self.config.rotational_stiffness)
+
+    def start_guiding(self) -> None:
+        # Zero Cartesian stiffness: libfranka still compensates gravity, and the force reaction stays armed.
+        # (libfranka's own guiding mode, the buttons at the flange, needs no motion running; this one keeps
+        # the same controller as deployment, so the same limits and the same state apply.)
+        self._start(0.0, 0.0)
+
+    def _start(self, translational_stiffness: float, rotational_stiffness: float) -> None:
         fr = self._franky()
         r = self._require()
         c = self.config
         motion = fr.CartesianImpedanceTrackingMotion(
-            translational_stiffness=c.translational_stiffness, rotational_stiffness=c.rotational_stiffness
+            translational_stiffness=translational_stiffness, rotational_stiffness=rotational_stiffness
         )
         motion.set_reference(fr.CartesianReference(target=r.current_pose.end_effector_pose))
         # The force limit inside the 1 kHz loop: |O_F_ext_hat_K[:3]|^2 > force_stop_n^2 -> torque stop.
@@ -159,6 +174,13 @@ class FrankyBackend:
             raise RuntimeError("set_target without a running tracker: call start_tracking() first")
         fr = self._franky()
         self._motion.set_reference(fr.CartesianReference(target=self._affine(position, quaternion)))
+
+    def move_to(self, position: np.ndarray, quaternion: np.ndarray) -> None:
+        fr = self._franky()
+        r = self._require()
+        self.stop()
+        # Blocking; franky plans a time-optimal path under the robot's limits x relative_dynamics_factor.
+        r.move(fr.CartesianMotion(self._affine(position, quaternion)))
 
     def stop(self) -> str | None:
         fr = self._franky()

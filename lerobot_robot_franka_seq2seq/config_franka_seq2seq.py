@@ -153,7 +153,11 @@ class FrankaSeq2SeqConfig(RobotConfig):
     meta/seq2seq_info.json. None: the EE orientation at connect (logged).
     dry_run: read the state and log the targets, never start a motion.
     auto_recover: after a libfranka reflex, call recover_from_errors and restart tracking; off by default
-    (then the error is raised and the robot stays stopped until `recover()`)."""
+    (then the error is raised and the robot stays stopped until `recover()`).
+    home_position (m, base) / home_quaternion (w, x, y, z, base; None: keep the current orientation): where
+    connect() moves the arm first (franky's CartesianMotion at relative_dynamics_factor), e.g. the start
+    pose of the demonstrations, which every exploration of the policy's bank starts from. None: no homing.
+    Not in dry run (there it is only logged)."""
 
     robot_ip: str = "172.16.0.2"
     fps: int = schema.DEFAULT_FPS
@@ -164,6 +168,8 @@ class FrankaSeq2SeqConfig(RobotConfig):
     translational_stiffness: float = 600.0  # N/m, the simulator's (sim_envs.robot.ImpedanceGains)
     rotational_stiffness: float = 40.0  # N m/rad
     relative_dynamics_factor: float = 0.1  # franky's scale on velocity/acceleration/jerk for point moves
+    home_position: tuple[float, float, float] | None = None
+    home_quaternion: tuple[float, float, float, float] | None = None
     wrench: WrenchConfig = field(default_factory=WrenchConfig)
     safety: SafetyConfig = field(default_factory=SafetyConfig)
 
@@ -190,4 +196,17 @@ class FrankaSeq2SeqConfig(RobotConfig):
                 p.append(f"{name} is {v}, expected a finite value > 0")
         if not 0 < self.relative_dynamics_factor <= 1:
             p.append(f"relative_dynamics_factor is {self.relative_dynamics_factor}, expected in (0, 1]")
+        if self.home_position is not None:
+            lo, hi = self.safety.workspace_low, self.safety.workspace_high
+            if len(self.home_position) != 3 or not all(
+                a <= v <= b for v, a, b in zip(self.home_position, lo, hi, strict=True)
+            ):
+                p.append(
+                    f"home_position is {self.home_position}, expected 3 values (m) inside the workspace box "
+                    f"{tuple(lo)} - {tuple(hi)}"
+                )
+        elif self.home_quaternion is not None:
+            p.append("home_quaternion is set without home_position: give both, or home_position alone")
+        if self.home_quaternion is not None and not _is_unit_quaternion(tuple(self.home_quaternion)):
+            p.append(f"home_quaternion is {self.home_quaternion}, expected a unit (w, x, y, z) or None")
         _raise(p, "FrankaSeq2SeqConfig")

@@ -11,8 +11,13 @@
 |------------------------|--------|---------------------------------------------------------|
 | dx dy dz drx dry drz   | m, rad | target_{t+1} = target_t + a_t, in the coordinates above |
 
-The names come from dataset_tools.schema (STATE_NAMES, ACTION_NAMES), so `lerobot-record` writes
-`observation.state` (18,) and `action` (6,) with the dataset's names. Every step: send_action checks the
+The names come from dataset_tools.schema (STATE_NAMES, ACTION_NAMES) with LeRobot's suffix added
+(`OBS_KEYS`, `ACTION_KEYS`: "fx.pos", ..., "vx.vel", ...; "dx.pos", ...): LeRobot 0.7.1's lerobot-rollout
+keeps only the float features of a real robot whose names end in ".pos" or ".vel" (lerobot/rollout/
+context.py) and drops the rest without a word. LeRobot has no force feature type yet (#4469), so the
+wrench carries ".pos" too. A dataset LeRobot records from this robot therefore has `observation.state`
+(18,) and `action` (6,) in the dataset's order and units, named with the suffixes (`schema_name` strips
+them); seq2seq-franka-record writes the schema's own names. Every step: send_action checks the
 action (per-step bound), moves the target, checks it (workspace box, orientation cone) and only then
 streams it; get_observation checks the measured wrench and speed. Any violation stops the arm first and
 then raises SafetyLimitError; the robot then refuses to move until `recover()`. With `dry_run` nothing is
@@ -24,6 +29,7 @@ from __future__ import annotations
 import logging
 import time
 from functools import cached_property
+from typing import Final
 
 import numpy as np
 from lerobot.robots.robot import Robot
@@ -37,6 +43,18 @@ from lerobot_robot_franka_seq2seq.safety import SafetyLimitError
 from lerobot_robot_franka_seq2seq.wrench import WrenchSource, make_wrench_source
 
 logger = logging.getLogger(__name__)
+
+_SUFFIX: Final = tuple(
+    ".vel" if i in range(schema.VELOCITY_SLICE.start, schema.VELOCITY_SLICE.stop) else ".pos"
+    for i in range(schema.STATE_DIM)
+)
+OBS_KEYS: Final[tuple[str, ...]] = tuple(n + x for n, x in zip(schema.STATE_NAMES, _SUFFIX, strict=True))
+ACTION_KEYS: Final[tuple[str, ...]] = tuple(n + ".pos" for n in schema.ACTION_NAMES)
+
+
+def schema_name(key: str) -> str:
+    """The schema's name of a LeRobot feature key of this robot: "fx.pos" -> "fx"."""
+    return key.removesuffix(".pos").removesuffix(".vel")
 
 
 class RobotStoppedError(RuntimeError):
@@ -60,6 +78,7 @@ class FrankaSeq2Seq(Robot):
             wrench_source if wrench_source is not None else make_wrench_source(config.wrench)
         )
         self._connected = False
+        self._guiding = False
         self._stopped_reason: str | None = None
         self.q_ref = np.array([1.0, 0.0, 0.0, 0.0])  # (4,) R_ref, set at connect
         self.target = np.zeros(schema.ACTION_DIM)  # (6,) target pose in dataset coordinates
@@ -68,11 +87,11 @@ class FrankaSeq2Seq(Robot):
     # ── LeRobot contract ───────────────────────────────────────────────────────────────────────────────
     @cached_property
     def observation_features(self) -> dict[str, type]:
-        return dict.fromkeys(schema.STATE_NAMES, float)
+        return dict.fromkeys(OBS_KEYS, float)
 
     @cached_property
     def action_features(self) -> dict[str, type]:
-        return dict.fromkeys(schema.ACTION_NAMES, float)
+        return dict.fromkeys(ACTION_KEYS, float)
 
     @property
     def is_connected(self) -> bool:
@@ -102,6 +121,8 @@ class FrankaSeq2Seq(Robot):
             logger.warning("robot errors at connect: recover_from_errors (auto_recover=true)")
             self.backend.recover()
         self.wrench_source.open()
+        if self.config.home_position is not None:
+            self.home()
         first = self.backend.read()
         if self.config.reference_quaternion is not None:
             self.q_ref = np.asarray(self.config.reference_quaternion, dtype=np.float64)
@@ -115,14 +136,53 @@ class FrankaSeq2Seq(Robot):
         self.start_episode()
 
     def start_episode(self) -> None:
-        """Tare the wrench at rest, set the target to the measured pose, start tracking (not in dry run)."""
+        """Hold the arm (start tracking at the measured pose; not in dry run), tare the wrench at rest, set
+        the target to the measured pose. Ends guiding."""
         self._require_connected()
+        if self._guiding:
+            self.backend.stop()
+            self._guiding = False
+        if not self.config.dry_run and not self.backend.is_tracking:
+            self.backend.start_tracking()
         states = [self.backend.read() for _ in range(self.config.wrench.tare_samples)]
         self.wrench_source.tare(states)
         self.target = pose_coordinates(states[-1].position, states[-1].quaternion, self.q_ref)
         self.dry_run_targets = []
-        if not self.config.dry_run and not self.backend.is_tracking:
-            self.backend.start_tracking()
+
+    def home(self) -> None:
+        """Move to the configured home pose (blocking), then hold it; logged only in dry run."""
+        c = self.config
+        if c.home_position is None:
+            raise ValueError("no home pose: set --robot.home_position (m, base frame) first")
+        position = np.asarray(c.home_position, dtype=np.float64)
+        quaternion = (
+            np.asarray(c.home_quaternion, dtype=np.float64)
+            if c.home_quaternion is not None
+            else self.backend.read().quaternion
+        )
+        if c.dry_run:
+            logger.info("dry run: homing to %s %s (not moved)", position.tolist(), quaternion.tolist())
+            return
+        logger.info("homing to %s (w, x, y, z) %s", position.tolist(), np.round(quaternion, 4).tolist())
+        self._guiding = False
+        self.backend.move_to(position, quaternion)
+        if self._connected:
+            self.start_episode()
+
+    def start_guiding(self) -> None:
+        """Kinesthetic mode: zero stiffness, the expert moves the arm; observations and their limits go on,
+        actions are refused (the recorder derives them from the measured poses)."""
+        self._require_connected()
+        if self._stopped_reason is not None:
+            raise RobotStoppedError(f"the robot is stopped ({self._stopped_reason}): call recover() first")
+        self.backend.stop()
+        if not self.config.dry_run:
+            self.backend.start_guiding()
+        self._guiding = True
+
+    @property
+    def is_guiding(self) -> bool:
+        return self._guiding
 
     def get_observation(self) -> dict[str, float]:
         self._require_connected()
@@ -134,7 +194,7 @@ class FrankaSeq2Seq(Robot):
         except SafetyLimitError as exc:
             self._halt(str(exc))
             raise
-        return {name: float(v) for name, v in zip(schema.STATE_NAMES, state, strict=True)}
+        return {key: float(v) for key, v in zip(OBS_KEYS, state, strict=True)}
 
     def state_vector(self, raw: RawState) -> np.ndarray:
         """(18,) observation.state of one arm reading."""
@@ -144,16 +204,18 @@ class FrankaSeq2Seq(Robot):
 
     def send_action(self, action: dict[str, float]) -> dict[str, float]:
         self._require_connected()
-        missing = [k for k in schema.ACTION_NAMES if k not in action]
+        missing = [k for k in ACTION_KEYS if k not in action]
         if missing:
             raise ValueError(
-                f"action lacks {missing}: expected the keys {list(schema.ACTION_NAMES)} (m, rad), got "
+                f"action lacks {missing}: expected the keys {list(ACTION_KEYS)} (m, rad), got "
                 f"{sorted(action)}"
             )
         if self._stopped_reason is not None:
             raise RobotStoppedError(f"the robot is stopped ({self._stopped_reason}): call recover() first")
+        if self._guiding:
+            raise RuntimeError("send_action while guiding (kinesthetic mode): call start_episode() first")
         self._check_motion()
-        a = np.array([float(action[k]) for k in schema.ACTION_NAMES])  # (6,)
+        a = np.array([float(action[k]) for k in ACTION_KEYS])  # (6,)
         target = self.target + a
         try:
             safety.check_action(a, self.config.safety)
@@ -168,7 +230,7 @@ class FrankaSeq2Seq(Robot):
             logger.info("dry run: target %s (not sent)", np.round(target, 4).tolist())
         else:
             self.backend.set_target(position, quaternion)
-        return {k: float(v) for k, v in zip(schema.ACTION_NAMES, a, strict=True)}
+        return {k: float(v) for k, v in zip(ACTION_KEYS, a, strict=True)}
 
     def disconnect(self) -> None:
         if not self._connected:
@@ -187,6 +249,7 @@ class FrankaSeq2Seq(Robot):
 
     def _halt(self, reason: str) -> None:
         self._stopped_reason = reason
+        self._guiding = False
         error = self.backend.stop()
         if error:
             logger.error("stopping after %r: the motion also reported %s", reason, error)

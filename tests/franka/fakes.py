@@ -37,6 +37,9 @@ class FakeArm:
         self.stops = 0
         self.recoveries = 0
         self.end_motion: str | None = None  # set: the tracker "ends by itself" with this error
+        self.guiding = False
+        self.homed = 0
+        self.hand: list[np.ndarray] = []  # while guiding, each read moves the EE to the next position
 
     def connect(self) -> None:
         self.connected = True
@@ -45,6 +48,8 @@ class FakeArm:
         self.connected = False
 
     def read(self) -> RawState:
+        if self.guiding and self.hand:
+            self.position = self.hand.pop(0)
         return RawState(
             self.position.copy(),
             self.quaternion.copy(),
@@ -61,15 +66,23 @@ class FakeArm:
         self.recoveries += 1
 
     def start_tracking(self) -> None:
-        self.tracking = True
+        self.tracking, self.guiding = True, False
+
+    def start_guiding(self) -> None:
+        self.tracking, self.guiding = True, True
 
     def set_target(self, position: np.ndarray, quaternion: np.ndarray) -> None:
         assert self.tracking, "set_target while not tracking"
         self.targets.append((position.copy(), quaternion.copy()))
         self.position, self.quaternion = position.copy(), quaternion.copy()
 
+    def move_to(self, position: np.ndarray, quaternion: np.ndarray) -> None:
+        self.tracking = self.guiding = False
+        self.position, self.quaternion = position.copy(), quaternion.copy()
+        self.homed += 1
+
     def stop(self) -> str | None:
-        self.tracking = False
+        self.tracking = self.guiding = False
         self.stops += 1
         return None
 

@@ -26,25 +26,12 @@ from lerobot_robot_franka_seq2seq import (
     SafetyLimitError,
     WrenchConfig,
 )
+from lerobot_robot_franka_seq2seq.franka_seq2seq import ACTION_KEYS, OBS_KEYS, schema_name
 
-franky = pytest.importorskip("franky", reason="franky-control is not installed: pip install -e '.[franka]'")
-franky_sim = pytest.importorskip(
-    "franky_sim", reason="franky-sim is not installed: pip install -e '.[franka]'"
-)
-from franky_sim import SimulationServer  # noqa: E402
-from franky_sim.mujoco_simulator import MujocoSimulator  # noqa: E402
+pytestmark = pytest.mark.usefixtures("franky_sim_server")  # skips, with the reason, without the extra
 
-ZERO = dict.fromkeys(schema.ACTION_NAMES, 0.0)
+ZERO = dict.fromkeys(ACTION_KEYS, 0.0)
 DT = 0.1  # s, the dataset's 10 Hz
-
-
-@pytest.fixture(scope="module")
-def franky_sim_server() -> Iterator[str]:
-    with MujocoSimulator(enable_visualization=False) as sim:
-        sim.add_robot()
-        with SimulationServer(sim) as server:
-            server.run_async()
-            yield "127.0.0.1"
 
 
 def _config(**kw) -> FrankaSeq2SeqConfig:
@@ -75,7 +62,7 @@ def _stream(robot: FrankaSeq2Seq, n: int, **components: float) -> list[np.ndarra
     for _ in range(n):
         t0 = time.monotonic()
         states.append(_state(robot))
-        robot.send_action({**ZERO, **components})
+        robot.send_action({**ZERO, **{f"{k}.pos": v for k, v in components.items()}})
         time.sleep(max(0.0, DT - (time.monotonic() - t0)))
     return states
 
@@ -88,7 +75,8 @@ def _settle(robot: FrankaSeq2Seq, seconds: float = 1.0) -> np.ndarray:
 def test_connect_reads_the_18d_state(make_robot):
     robot = make_robot()
     obs = robot.get_observation()
-    assert list(obs) == list(schema.STATE_NAMES)
+    assert list(obs) == list(OBS_KEYS)
+    assert [schema_name(k) for k in obs] == list(schema.STATE_NAMES)
     s = np.array(list(obs.values()))
     assert s.shape == (schema.STATE_DIM,) and np.all(np.isfinite(s))
     np.testing.assert_allclose(s[schema.WRENCH_SLICE], 0.0, atol=1e-6)  # franky-sim: no external wrench
@@ -126,7 +114,7 @@ def test_workspace_trips_stops_and_recovers(make_robot):
 def test_per_step_and_cone_trip(make_robot):
     robot = make_robot(safety=SafetyConfig(cone_half_angle=0.04))
     with pytest.raises(SafetyLimitError, match="max_action_step"):
-        robot.send_action({**ZERO, "dx": 0.05})
+        robot.send_action({**ZERO, "dx.pos": 0.05})
     robot.recover()
     with pytest.raises(SafetyLimitError, match="cone_half_angle"):
         _stream(robot, 2, dry=0.03)
@@ -208,3 +196,23 @@ def test_observation_agrees_with_the_simulator_task(make_robot):
     # +rz turns about the reference's tool axis, which points down in both: wz (world/base frame) < 0
     assert min(s[wz] for s in sim_states[3:10]) < -0.02 and min(s[wz] for s in real[3:10]) < -0.02
     _stream(robot, 3, dz=-0.01)
+
+
+def test_homing_moves_to_the_home_pose_then_holds(franky_sim_server):
+    probe = FrankaSeq2Seq(_config())
+    probe.connect()
+    start = probe.backend.read()
+    probe.disconnect()
+    home = start.position + np.array([0.0, 0.04, -0.03])
+    robot = FrankaSeq2Seq(_config(home_position=tuple(float(v) for v in home)))
+    robot.connect()
+    try:
+        reached = robot.backend.read()
+        assert np.linalg.norm(reached.position - home) < 0.01, (reached.position, home)
+        assert robot.backend.is_tracking
+        np.testing.assert_allclose(robot.target[:3], reached.position, atol=2e-3)
+    finally:
+        robot.disconnect()
+    back = FrankaSeq2Seq(_config(home_position=tuple(float(v) for v in start.position)))
+    back.connect()
+    back.disconnect()

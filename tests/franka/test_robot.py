@@ -21,9 +21,10 @@ from lerobot_robot_franka_seq2seq import (
     SafetyLimitError,
     WrenchConfig,
 )
+from lerobot_robot_franka_seq2seq.franka_seq2seq import ACTION_KEYS, OBS_KEYS, schema_name
 from tests.franka.fakes import HOME_POSITION, FakeArm
 
-ZERO = dict.fromkeys(schema.ACTION_NAMES, 0.0)
+ZERO = dict.fromkeys(ACTION_KEYS, 0.0)
 
 
 def _robot(**kw) -> tuple[FrankaSeq2Seq, FakeArm]:
@@ -34,7 +35,8 @@ def _robot(**kw) -> tuple[FrankaSeq2Seq, FakeArm]:
 
 
 def _act(**components: float) -> dict[str, float]:
-    return {**ZERO, **components}
+    """An action dict from schema names: _act(dx=0.01) -> {"dx.pos": 0.01, ...}."""
+    return {**ZERO, **{f"{k}.pos": v for k, v in components.items()}}
 
 
 def test_registered_and_made_by_lerobot():
@@ -48,15 +50,20 @@ def test_features_are_the_datasets():
     act = hw_to_dataset_features(robot.action_features, "action")
     want = schema.features(with_hidden_state=False)
     assert obs[schema.OBS_STATE]["shape"] == want[schema.OBS_STATE]["shape"] == (18,)
-    assert obs[schema.OBS_STATE]["names"] == want[schema.OBS_STATE]["names"]
-    assert act[schema.ACTION]["names"] == want[schema.ACTION]["names"]
+    assert act[schema.ACTION]["shape"] == want[schema.ACTION]["shape"] == (6,)
+    # the schema's names, in its order, with the suffix lerobot-rollout needs (.vel for the twist only)
+    assert [schema_name(k) for k in obs[schema.OBS_STATE]["names"]] == want[schema.OBS_STATE]["names"]
+    assert [schema_name(k) for k in act[schema.ACTION]["names"]] == want[schema.ACTION]["names"]
+    assert [k for k in OBS_KEYS if k.endswith(".vel")] == [f"{n}.vel" for n in schema.STATE_NAMES[12:]]
+    assert all(k.endswith((".pos", ".vel")) for k in (*OBS_KEYS, *ACTION_KEYS))
 
 
 def test_observation_at_connect_and_action_moves_the_target():
     robot, arm = _robot()
     try:
         obs = robot.get_observation()
-        assert list(obs) == list(schema.STATE_NAMES)
+        assert list(obs) == list(OBS_KEYS)
+        assert [schema_name(k) for k in obs] == list(schema.STATE_NAMES)
         state = np.array(list(obs.values()))
         np.testing.assert_allclose(state[schema.POSE_SLICE], [*HOME_POSITION, 0, 0, 0], atol=1e-6)
         sent = robot.send_action(_act(dx=0.01, drz=0.03))
@@ -75,8 +82,8 @@ def test_observation_at_connect_and_action_moves_the_target():
 def test_missing_action_key_names_the_keys():
     robot, _ = _robot()
     try:
-        with pytest.raises(ValueError, match=re.escape("action lacks ['drz']")):
-            robot.send_action({k: 0.0 for k in schema.ACTION_NAMES[:5]})
+        with pytest.raises(ValueError, match=re.escape("action lacks ['drz.pos']")):
+            robot.send_action({k: 0.0 for k in ACTION_KEYS[:5]})
     finally:
         robot.disconnect()
 
@@ -169,7 +176,7 @@ def test_wrench_is_tared_at_episode_start():
     try:
         np.testing.assert_allclose(list(robot.get_observation().values())[:6], 0.0, atol=1e-6)
         arm.franka_wrench[2] -= 4.0
-        assert robot.get_observation()["fz"] == pytest.approx(-4.0)
+        assert robot.get_observation()["fz.pos"] == pytest.approx(-4.0)
     finally:
         robot.disconnect()
 
