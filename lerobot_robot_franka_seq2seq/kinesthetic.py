@@ -38,7 +38,7 @@ from lerobot_robot_franka_seq2seq.franka_seq2seq import OBS_KEYS, FrankaSeq2Seq
 
 logger = logging.getLogger(__name__)
 
-EVENTS: Final = ("start", "skill", "end", "abort")
+EVENTS: Final = ("start", "skill", "end", "abort", "quit")
 
 
 class PhaseMarker(Protocol):
@@ -51,7 +51,8 @@ class PhaseMarker(Protocol):
 
 class KeyboardMarker:
     """Keys on the terminal, one line each (a USB pedal that types a key works the same): Enter = the next
-    event in start -> skill -> end; `a` + Enter = abort the episode."""
+    event in start -> skill -> end; `a` + Enter = abort the episode; `q` + Enter or end of input (Ctrl-D)
+    = quit, keeping the episodes saved so far."""
 
     def __init__(self) -> None:
         self._lines: queue.Queue[str] = queue.Queue()
@@ -62,12 +63,15 @@ class KeyboardMarker:
     def _read(self) -> None:
         for line in sys.stdin:
             self._lines.put(line.strip().lower())
+        self._lines.put("q")
 
     def poll(self) -> str | None:
         try:
             line = self._lines.get_nowait()
         except queue.Empty:
             return None
+        if line == "q":
+            return "quit"
         if line == "a":
             self._next = 0
             return "abort"
@@ -136,16 +140,22 @@ def episode_from_states(
     )
 
 
+class QuitRecording(Exception):  # noqa: N818  (a request, not an error)
+    """The operator asked to stop recording."""
+
+
 def record_episode(
     robot: FrankaSeq2Seq, marker: PhaseMarker, max_frames: int, pace: bool = True, source: str = "franka"
 ) -> Episode | None:
-    """Wait for `start`, then record guided frames until `end` (None on `abort`)."""
+    """Wait for `start`, then record guided frames until `end` (None on `abort`; QuitRecording on `quit`)."""
     dt = 1.0 / robot.config.fps
     while (event := marker.poll()) != "start":
         if pace:
             time.sleep(0.01)
         if event == "abort":
             return None
+        if event == "quit":
+            raise QuitRecording
     robot.start_episode()  # hold, tare with the hands off
     robot.start_guiding()
     states: list[np.ndarray] = []
@@ -156,8 +166,10 @@ def record_episode(
         while len(states) < max_frames:
             obs = robot.get_observation()  # every measured limit armed
             event = marker.poll()
-            if event == "abort":
+            if event in ("abort", "quit"):
                 logger.info("episode aborted by the operator")
+                if event == "quit":
+                    raise QuitRecording
                 return None
             if event == "skill":
                 phase = schema.PHASE_SKILL
@@ -187,8 +199,8 @@ def record_kinesthetic(
     max_frames: int = 600,
     pace: bool = True,
 ) -> Path:
-    """Record `episodes` accepted demonstrations into a new dataset at `root`; one checkpoint per episode,
-    so a crash keeps the episodes already recorded (`EpisodeWriter`)."""
+    """Record `episodes` accepted demonstrations into a new dataset at `root` (fewer on `quit`); one
+    checkpoint per episode, so a crash keeps the episodes already recorded (`EpisodeWriter`)."""
     root = Path(root)
     check_target(root.absolute(), overwrite=False)
     info = {
@@ -213,6 +225,9 @@ def record_kinesthetic(
             logger.error("episode refused, not counted: %s", exc)
             refused += 1
             ep = None
+        except QuitRecording:
+            logger.warning("quit: %d of %d episodes recorded", writer.num_episodes, episodes)
+            break
         attempt += 1
         if ep is not None:
             writer.add(ep)
@@ -249,7 +264,7 @@ class RecordConfig:
 def main(argv: list[str] | None = None) -> int:
     """seq2seq-franka-record --root data/real_door --episodes 5 --robot.robot_ip=172.16.0.2 [...]"""
     cfg = draccus.parse(RecordConfig, args=argv)
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    logging.basicConfig(level=logging.INFO, format="%(message)s", force=True)  # lerobot set one up
     robot = FrankaSeq2Seq(cfg.robot)
     marker = KeyboardMarker()
     print("keys (then Enter): Enter = start / skill / end in turn, a = abort the episode", flush=True)

@@ -9,14 +9,21 @@ KeyError), so kinesthetic recording is not exercised here (docs/hardware.md)."""
 
 from __future__ import annotations
 
+import os
 import re
+import subprocess
+import sys
+import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from dataset_tools import schema
+from dataset_tools.reader import read_episodes
+from dataset_tools.validate import validate
 from lerobot_robot_franka_seq2seq import (
     FrankaSeq2Seq,
     FrankaSeq2SeqConfig,
@@ -30,6 +37,7 @@ from lerobot_robot_franka_seq2seq.franka_seq2seq import ACTION_KEYS, OBS_KEYS, s
 
 pytestmark = pytest.mark.usefixtures("franky_sim_server")  # skips, with the reason, without the extra
 
+REPO = Path(__file__).resolve().parents[2]
 ZERO = dict.fromkeys(ACTION_KEYS, 0.0)
 DT = 0.1  # s, the dataset's 10 Hz
 
@@ -216,3 +224,42 @@ def test_homing_moves_to_the_home_pose_then_holds(franky_sim_server):
     back = FrankaSeq2Seq(_config(home_position=tuple(float(v) for v in start.position)))
     back.connect()
     back.disconnect()
+
+
+def test_record_command_in_dry_run_with_the_keyboard(franky_sim_server, tmp_path):
+    """seq2seq-franka-record end to end against franky-sim, keys on stdin: two episodes (Enter = start,
+    skill, end), in dry run (franky-sim has no guiding: the arm stays still, every action is zero)."""
+    root = tmp_path / "dry"
+    cmd = [
+        sys.executable, "-m", "lerobot_robot_franka_seq2seq.kinesthetic", f"--root={root}", "--episodes=2",
+        f"--robot.robot_ip={franky_sim_server}", "--robot.realtime=ignore", "--robot.dry_run=true",
+    ]  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.Popen(
+        cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env
+    )
+    assert proc.stdin is not None and proc.stdout is not None
+    killer = threading.Timer(120.0, proc.kill)  # bounded, whatever happens
+    killer.start()
+    lines: list[bytes] = []
+    try:
+        for _ in range(2):  # each episode: wait for the prompt, then the three keys
+            while b"put the arm at the start pose" not in (line := proc.stdout.readline()):
+                lines.append(line)
+                assert line, b"".join(lines).decode()[-3000:]
+            for pause in (0.6, 0.6, 0.3):  # start, skill (after ~6 frames), end (after ~6 more)
+                proc.stdin.write(b"\n")
+                proc.stdin.flush()
+                time.sleep(pause)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        killer.cancel()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, out.decode()[-3000:]
+    report = validate(root)
+    assert report.ok, report.table()
+    episodes = read_episodes(root)
+    assert len(episodes) == 2 and all(e.n_exploration >= 2 and e.n_skill >= 2 for e in episodes)
+    assert all(np.abs(e.actions).max() < 1e-3 for e in episodes)  # dry run: nothing moved
