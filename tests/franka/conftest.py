@@ -24,7 +24,8 @@ def netft_server() -> Iterator[FakeNetFT]:
 
 @pytest.fixture(scope="session")
 def franky_sim_server() -> Iterator[str]:
-    """franky-sim (MuJoCo, headless) serving the libfranka protocol on 127.0.0.1 for the whole session."""
+    """franky-sim (MuJoCo, headless) serving the libfranka protocol on loopback for the whole session; its
+    address."""
     if importlib.util.find_spec("franky") is None or importlib.util.find_spec("franky_sim") is None:
         pytest.skip(MISSING_SIM)
     # Imported here: the optional extra (the skip above names it).
@@ -32,7 +33,10 @@ def franky_sim_server() -> Iterator[str]:
     from franky_sim.mujoco_simulator import MujocoSimulator
 
     with MujocoSimulator(enable_visualization=False) as sim:
-        sim.add_robot()
+        robot = sim.add_robot()
         with SimulationServer(sim) as server:
             server.run_async()
-            yield "127.0.0.1"
+            # franky-sim binds the first free loopback address (127.0.0.1, 127.0.0.2, ...): the libfranka
+            # port is fixed, so a second test session on this machine gets its own address.
+            assert robot.hostname is not None and robot.hostname.startswith("127."), robot.hostname
+            yield robot.hostname

@@ -1,6 +1,6 @@
 """Record -> train -> deploy, every step through the command a user runs: five kinesthetic demonstrations
 through the plugin (the fake arm moved by a scripted hand: franky-sim cannot be guided), `lerobot-train`
-on them, then `lerobot-rollout --robot.type=franka_seq2seq` against franky-sim on 127.0.0.1 (a separate
+on them, then `lerobot-rollout --robot.type=franka_seq2seq` against franky-sim on loopback (a separate
 process, discovered by LeRobot's plugin mechanism), homing first; the recorded rollout opens with one of
 the bank's explorations and the arm followed it."""
 

@@ -1,11 +1,12 @@
 """The plugin's franky backend against franky-sim (a libfranka-protocol server backed by MuJoCo, started
-here on 127.0.0.1, one per module): connect, read the 18-D state, stream targets, trip the limits that the
-protocol simulator can produce (workspace, cone, per-step, speed; force through the loopback Net F/T fake,
-since franky-sim reports a zero external wrench), recover, dry run; and the observation of the simulator
-task env and of franky-sim agree in layout, units and frames.
+on a free loopback address, one per test session): connect, read the 18-D state, stream targets, trip the
+limits that the protocol simulator can produce (workspace, cone, per-step, speed; force through the
+loopback Net F/T fake, since franky-sim reports a zero external wrench), recover, dry run, homing, the
+record command; and the observation of the simulator task env and of franky-sim agree in layout, units
+and frames.
 
 franky-sim does not implement libfranka's guiding mode (command 6: its server thread dies with a
-KeyError), so kinesthetic recording is not exercised here (docs/hardware.md)."""
+KeyError), so kinesthetic recording with a moving arm is tested with the fake arm (test_kinesthetic.py)."""
 
 from __future__ import annotations
 
@@ -42,8 +43,8 @@ ZERO = dict.fromkeys(ACTION_KEYS, 0.0)
 DT = 0.1  # s, the dataset's 10 Hz
 
 
-def _config(**kw) -> FrankaSeq2SeqConfig:
-    return FrankaSeq2SeqConfig(robot_ip="127.0.0.1", realtime="ignore", **kw)
+def _config(host: str, **kw) -> FrankaSeq2SeqConfig:
+    return FrankaSeq2SeqConfig(robot_ip=host, realtime="ignore", **kw)
 
 
 @pytest.fixture
@@ -51,7 +52,7 @@ def make_robot(franky_sim_server) -> Iterator:
     robots: list[FrankaSeq2Seq] = []
 
     def make(**kw) -> FrankaSeq2Seq:
-        robot = FrankaSeq2Seq(_config(**kw))
+        robot = FrankaSeq2Seq(_config(franky_sim_server, **kw))
         robot.connect()
         robots.append(robot)
         return robot
@@ -141,9 +142,10 @@ def test_speed_limit_trips_on_the_measured_twist(make_robot):
 
 def test_force_limit_through_the_netft_fake(franky_sim_server, netft_server):
     cfg = _config(
+        franky_sim_server,
         wrench=WrenchConfig(
             source="ati_netft", netft=NetFTConfig(host="127.0.0.1", port=netft_server.port, bias_samples=3)
-        )
+        ),
     )
     robot = FrankaSeq2Seq(cfg)
     netft_server.wrench[:] = [0.0, 0.0, 8.0, 0.0, 0.0, 0.0]  # the tool's weight, tared away
@@ -207,12 +209,12 @@ def test_observation_agrees_with_the_simulator_task(make_robot):
 
 
 def test_homing_moves_to_the_home_pose_then_holds(franky_sim_server):
-    probe = FrankaSeq2Seq(_config())
+    probe = FrankaSeq2Seq(_config(franky_sim_server))
     probe.connect()
     start = probe.backend.read()
     probe.disconnect()
     home = start.position + np.array([0.0, 0.04, -0.03])
-    robot = FrankaSeq2Seq(_config(home_position=tuple(float(v) for v in home)))
+    robot = FrankaSeq2Seq(_config(franky_sim_server, home_position=tuple(float(v) for v in home)))
     robot.connect()
     try:
         reached = robot.backend.read()
@@ -221,7 +223,7 @@ def test_homing_moves_to_the_home_pose_then_holds(franky_sim_server):
         np.testing.assert_allclose(robot.target[:3], reached.position, atol=2e-3)
     finally:
         robot.disconnect()
-    back = FrankaSeq2Seq(_config(home_position=tuple(float(v) for v in start.position)))
+    back = FrankaSeq2Seq(_config(franky_sim_server, home_position=tuple(float(v) for v in start.position)))
     back.connect()
     back.disconnect()
 
