@@ -6,6 +6,7 @@ the bank's explorations and the arm followed it."""
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import subprocess
@@ -21,6 +22,7 @@ from dataset_tools import schema
 from dataset_tools.reader import read_episodes
 from dataset_tools.validate import validate
 from lerobot_robot_franka_seq2seq import FrankaSeq2Seq, FrankaSeq2SeqConfig
+from lerobot_robot_franka_seq2seq.deploy import DeployConfig, deploy
 from lerobot_robot_franka_seq2seq.franka_seq2seq import schema_name
 from lerobot_robot_franka_seq2seq.kinesthetic import ScriptedMarker, record_kinesthetic
 from lerobot_seq2seq.modeling_seq2seq import Seq2SeqPolicy
@@ -44,8 +46,10 @@ def _run(cmd: list[str], cwd: Path) -> None:
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-4000:]
 
 
-@pytest.mark.slow
-def test_record_train_deploy_on_franky_sim(franky_sim_server, tmp_path):
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path]:
+    """Five kinesthetic demonstrations (the fake arm) and a checkpoint lerobot-train made from them."""
+    tmp_path = tmp_path_factory.mktemp("franka_pipeline")
     # 1. record five demonstrations (seq2seq-franka-record's loop, fake arm)
     arm = HandArm([])
     explore, skill = np.array([0.0, -0.004, 0.0]), np.array([0.005, 0.0, -0.002])
@@ -67,8 +71,12 @@ def test_record_train_deploy_on_franky_sim(franky_sim_server, tmp_path):
         "--num_workers=0", f"--output_dir={tmp_path / 'train'}", "--trackio.enable=false",
     ]  # fmt: skip
     _run(train, tmp_path)
-    ckpt = tmp_path / "train" / "checkpoints" / "last" / "pretrained_model"
+    return data, tmp_path / "train" / "checkpoints" / "last" / "pretrained_model"
 
+
+@pytest.mark.slow
+def test_lerobot_rollout_on_franky_sim(franky_sim_server, trained, tmp_path):
+    data, ckpt = trained
     # 3. deploy on franky-sim, homed to the demonstrations' start pose first (the policy would otherwise
     #    make its own approach to it at max_action_step per step, above the 0.25 m/s speed limit)
     home = read_episodes(data)[0].states[0, 6:9].astype(np.float64)  # (3,) base frame, m
@@ -106,3 +114,32 @@ def test_record_train_deploy_on_franky_sim(franky_sim_server, tmp_path):
     k = starts[0]
     moved = states[k + T - 1, 7] - states[k, 7]  # the exploration goes along -y, ~4.8 cm
     assert moved < -0.02, f"moved {moved:.4f} m along y during the exploration"
+
+
+@pytest.mark.slow
+def test_deploy_command_records_each_episode(franky_sim_server, trained, tmp_path):
+    """seq2seq-franka-deploy's loop on franky-sim: homing before each episode, the policy's exploration,
+    plan and skill, then a stop on its own; the operator's verdict and the plan in deploy_info.json."""
+    data, ckpt = trained
+    home = read_episodes(data)[0].states[0, 6:9].astype(np.float64)
+    cfg = DeployConfig(
+        policy_path=ckpt,
+        output_dir=tmp_path / "deploy",
+        robot=FrankaSeq2SeqConfig(
+            robot_ip=franky_sim_server, realtime="ignore", home_position=tuple(float(v) for v in home)
+        ),
+        episodes=2,
+        max_seconds=8.0,
+    )
+    verdicts = iter([True, False])
+    out = deploy(cfg, judge=lambda i: next(verdicts))
+    saved = json.loads((cfg.output_dir / "deploy_info.json").read_text())
+    assert saved["n_episodes"] == 2 and saved["successes"] == 1 and saved["robot"] == "franka_seq2seq"
+    assert saved["summary"] == out["summary"] and 0.0 < saved["ci95_low"] < 0.5 < saved["ci95_high"] < 1.0
+    for row in saved["episodes"]:
+        assert row["stop_reason"] == "plan done", row["stop_reason"]
+        assert 0 < row["plan_length"] == len(row["plan"]) and len(row["plan"][0]) == schema.ACTION_DIM
+        assert row["homing_steps"] is not None and row["homing_steps"] <= 20
+        assert row["planned_at_step"] > row["homing_steps"]
+        assert len(row["wrench"]) == row["steps"] < 80 and len(row["wrench"][0]) == 6
+        assert row["peak_contact_force"] == pytest.approx(0.0, abs=1e-6)  # franky-sim: no external wrench
