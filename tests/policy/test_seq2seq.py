@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import torch
 from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+from lerobot.inference import ObservationSnapshot, PolicyRunner
 from lerobot.policies.factory import make_policy
 
 from dataset_tools import schema
@@ -18,6 +19,7 @@ from lerobot_seq2seq import Seq2SeqConfig
 from lerobot_seq2seq.episodes import batch_fields
 from lerobot_seq2seq.mdn import MixtureDensityHead, masked_nll, mixture, mode_of_most_likely
 from lerobot_seq2seq.modeling_seq2seq import Seq2SeqPolicy
+from lerobot_seq2seq.serving import serving_contract
 from tests.policy.conftest import M_MAX, T_MAX, batch_of, build, fit, small_config, training_dataset
 from tests.policy.synthetic import make_episodes, write_dataset
 
@@ -25,6 +27,7 @@ EPISODE_LENGTH = 16  # synthetic episodes: 6 exploration + 10 skill frames
 
 
 @pytest.mark.parametrize("backbone", ["transformer", "lstm"])
+@pytest.mark.slow
 def test_scalar_loss_and_backward(backbone, synthetic_root):
     cfg = small_config(backbone=backbone, oracle_weight=1.0)
     policy, pre, _ = build(cfg, synthetic_root)
@@ -39,6 +42,7 @@ def test_scalar_loss_and_backward(backbone, synthetic_root):
     assert sum(float(g.abs().sum()) for g in grads) > 0
 
 
+@pytest.mark.slow
 def test_oracle_all_steps_supervises_every_online_belief(synthetic_root):
     """oracle_all_steps: the oracle term is the mean of ||z_t - e||^2 over the valid exploration steps (not
     only z_T's), checked against that formula on the model's own online beliefs."""
@@ -61,6 +65,7 @@ def test_oracle_all_steps_supervises_every_online_belief(synthetic_root):
     torch.testing.assert_close(policy.model.losses(ep, hidden)["latent_mse"], only_last)
 
 
+@pytest.mark.slow
 def test_wide_oracle_supervises_a_3d_head_of_the_belief(synthetic_root, tmp_path):
     """oracle_weight > 0 with latent_dim > 3: Eq. 7 on a linear 3-D head of z_T (Seq2Seq.estimate), trained
     with the rest, saved and loaded; latent_dim == 3 keeps z_T as the estimate and has no head."""
@@ -88,6 +93,7 @@ def test_wide_oracle_supervises_a_3d_head_of_the_belief(synthetic_root, tmp_path
     torch.testing.assert_close(loaded.model.oracle_head.weight, head.weight)
 
 
+@pytest.mark.slow
 def test_wrench_reference_start_cancels_a_constant_sensor_bias(synthetic_root):
     """wrench_reference="start": the encoder sees the wrench relative to the exploration's first reading, so
     a constant offset of the sensor's zero changes no belief; the absolute reading does change them."""
@@ -110,6 +116,7 @@ def test_wrench_reference_start_cancels_a_constant_sensor_bias(synthetic_root):
     assert (beliefs["start", 1][0] - beliefs["start", 5][0]).abs().max() > 1e-3  # k is used
 
 
+@pytest.mark.slow
 def test_wrench_scale_augmentation_scales_the_wrench_about_its_start_per_sample(synthetic_root):
     """One scale per sample, log-std sigma, about the mean r of the first k readings (the free-space
     offset is kept: r + s * (w - r)), for either reference; pose, velocity and evaluation untouched."""
@@ -236,6 +243,7 @@ def test_every_frame_of_an_episode_gives_its_pair(synthetic_root):
     assert int(first.explore_mask.sum()) == 6 and int(first.skill_mask.sum()) == 10
 
 
+@pytest.mark.slow
 def test_a_dataset_with_the_legacy_context_trains_the_same(tmp_path, synthetic_root, synthetic_episodes):
     """An old dataset carrying observation.context is read the new way: its column is ignored, and pairs
     and loss equal those of the same frames without it."""
@@ -257,6 +265,7 @@ def test_a_dataset_with_the_legacy_context_trains_the_same(tmp_path, synthetic_r
     assert torch.equal(new_policy.forward(new_batch)[0], old_policy.forward(old_batch)[0])
 
 
+@pytest.mark.slow
 def test_the_bank_keeps_the_episodes_that_reached_forward(tmp_path, distinct_root):
     """lerobot-train hands the policy the whole dataset's metadata, with --dataset.episodes too: the saved
     bank (and select_action's) is the episodes the training batches came from; eval batches add nothing."""
@@ -317,6 +326,7 @@ def test_episodes_the_policy_cannot_take_are_all_listed(tmp_path):
         make_policy(small_config(max_exploration_steps=4), ds_meta=LeRobotDatasetMetadata("l/x", root=root))
 
 
+@pytest.mark.slow
 def test_forward_does_not_mutate_the_batch(synthetic_root):
     cfg = small_config(oracle_weight=1.0)
     policy, pre, _ = build(cfg, synthetic_root)
@@ -324,7 +334,7 @@ def test_forward_does_not_mutate_the_batch(synthetic_root):
     before = {k: v.clone() for k, v in batch.items() if isinstance(v, torch.Tensor)}
     keys = set(batch)
     policy.forward(batch)
-    policy.predict_action_chunk(batch)
+    policy.plan_episodes(batch)
     assert set(batch) == keys
     for k, v in before.items():
         assert torch.equal(batch[k], v), k
@@ -365,6 +375,7 @@ def test_mixture_head_shapes_and_masked_nll_ignores_padding():
 
 
 @pytest.mark.parametrize(("backbone", "steps"), [("transformer", 600), ("lstm", 2000)])
+@pytest.mark.slow
 def test_overfits_a_hidden_offset_task(backbone, steps, synthetic_root, synthetic_episodes):
     """The planned via-points must reproduce the skill that depends on the hidden offset. The synthetic
     wrench carries the offset from the first reading on (a real exploration starts in free space), so the
@@ -378,7 +389,7 @@ def test_overfits_a_hidden_offset_task(backbone, steps, synthetic_root, syntheti
     starts = np.cumsum([0] + [len(ep["actions"]) for ep in synthetic_episodes])[:-1]
     batch = pre(batch_of(ds, [int(s) for s in starts]))  # one frame per episode
     fit(policy, batch, steps)
-    chunk = policy.predict_action_chunk(batch)  # (B, M, 6)
+    chunk = policy.plan_episodes(batch)  # (B, M, 6)
     assert chunk.shape == (len(synthetic_episodes), M_MAX, 6)
     ep = policy._episodes(batch)
     viapoints, lengths = policy.plan_from_exploration(ep.explore_obs, ep.explore_act, ep.explore_lengths)
@@ -405,6 +416,7 @@ def _rollout(policy, pre, episodes, n_steps, drop_queued: bool = False):
     return torch.stack(actions, dim=1)  # (B, n_steps, 6)
 
 
+@pytest.mark.slow
 def test_drop_queued_actions_keeps_the_exploration_and_the_plan(synthetic_root, synthetic_episodes):
     """The plan is made once from the episode's exploration and then executed (no language to re-condition
     on): the policy declares no action queue, so LeRobot's drop_queued_actions() leaves the episode alone."""
@@ -415,6 +427,48 @@ def test_drop_queued_actions_keeps_the_exploration_and_the_plan(synthetic_root, 
     assert policy.planned_viapoints is not None and policy.count_queued_actions() == 0
     dropped = _rollout(policy, pre, synthetic_episodes[:2], T_MAX + M_MAX, drop_queued=True)
     assert torch.equal(plain, dropped)
+
+
+def test_lerobot_chunk_runner_runs_the_episode_as_select_action(distinct_root, synthetic_episodes):
+    """LeRobot's chunk runner (what lerobot-policy-server runs) takes the policy by its own contract
+    (`chunk_inference_spec`: chunks of one action) and gives, observation by observation, the actions of
+    select_action in-process: the exploration, then the plan made once. reset(full=True), the server's
+    `reset` control, starts a new episode; reset(full=False), its `invalidate`, keeps the plan."""
+    cfg = small_config(bank_seed=3)
+    policy, pre, post = build(cfg, distinct_root)
+    policy.eval()
+    contract = serving_contract("door_open")
+    runner = PolicyRunner(
+        policy, pre, post, action_interval=0.1, features=contract.features, action_feature=contract.action
+    )
+    assert (runner.capabilities.prediction_steps, runner.capabilities.execution_steps) == (1, 1)
+    episode, n = synthetic_episodes[0], T_MAX + M_MAX
+
+    def served(steps: int = n, invalidate_at: int | None = None) -> torch.Tensor:
+        runner.reset(full=True)
+        actions = []
+        for t in range(steps):
+            if t == invalidate_at:
+                runner.reset(full=False)
+            state = np.asarray(episode["states"][min(t, len(episode["states"]) - 1)], dtype=np.float32)
+            chunk = runner.predict(ObservationSnapshot({schema.OBS_STATE: state}, 0.0, ""))
+            actions.append(chunk.canonical_actions[0])  # (6,)
+        return torch.stack(actions)  # (steps, 6)
+
+    def reseed() -> None:  # the same bank draws
+        policy._generator = torch.Generator().manual_seed(cfg.bank_seed)
+
+    reseed()
+    local = _rollout(policy, pre, [episode], n)[0]  # (n, 6)
+    reseed()
+    served(steps=T_MAX // 2)  # an episode cut short: reset() forgets it
+    reseed()
+    assert torch.allclose(served(), local, atol=1e-6)
+    assert policy.planned_lengths is not None and int(policy.planned_lengths[0]) > 0
+    reseed()
+    assert torch.allclose(served(invalidate_at=T_MAX + 2), local, atol=1e-6)
+    other = served()  # the next draw: another exploration of this bank
+    assert not torch.allclose(other, local, atol=1e-6)
 
 
 def test_select_action_explores_then_executes_a_plan_per_env(synthetic_root, synthetic_episodes):
@@ -538,6 +592,7 @@ def _feature(shape, action=False):
 
 
 @pytest.mark.parametrize("lag", [1, 2])
+@pytest.mark.slow
 def test_known_latency_gives_the_encoder_the_sequence_it_saw_without_latency(
     synthetic_root, synthetic_episodes, lag
 ):
