@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import re
+import time
 
 import numpy as np
 import pytest
@@ -43,7 +44,11 @@ def test_reads_counts_as_newton_and_newton_metre(netft_server):
     finally:
         client.close()
     assert netft_server.requests[0] == (CMD_START_REALTIME, 1)
-    assert netft_server.requests[-1] == (CMD_STOP, 0)  # close stops the stream
+    # close stops the stream; the fake's thread takes the datagram in its own time (bounded wait)
+    deadline = time.monotonic() + 2.0
+    while netft_server.requests[-1] != (CMD_STOP, 0) and time.monotonic() < deadline:
+        time.sleep(0.005)
+    assert netft_server.requests[-1] == (CMD_STOP, 0)
 
 
 def test_tare_removes_the_bias(netft_server):
