@@ -94,6 +94,7 @@ def test_connect_reads_the_18d_state(make_robot):
     assert np.linalg.norm(s[schema.VELOCITY_SLICE]) < 0.05
 
 
+@pytest.mark.slow  # real-time motion / a subprocess: > 2 s
 def test_streamed_targets_move_the_arm(make_robot):
     robot = make_robot()
     start = _settle(robot, 0.5)
@@ -170,6 +171,7 @@ def test_dry_run_does_not_move(make_robot):
     np.testing.assert_allclose(robot.dry_run_targets[-1][0] - start[6], 0.05, atol=2e-3)
 
 
+@pytest.mark.slow  # real-time motion / a subprocess: > 2 s
 def test_observation_agrees_with_the_simulator_task(make_robot):
     """Same names, units and frames: from rest, the same targets (+3 cm along z, up and away from any
     object, then a 0.1 rad turn about the reference's z) show in both observations as the same change of
@@ -228,6 +230,7 @@ def test_homing_moves_to_the_home_pose_then_holds(franky_sim_server):
     back.disconnect()
 
 
+@pytest.mark.slow  # real-time motion / a subprocess: > 2 s
 def test_record_command_in_dry_run_with_the_keyboard(franky_sim_server, tmp_path):
     """seq2seq-franka-record end to end against franky-sim, keys on stdin: two episodes (Enter = start,
     skill, end), in dry run (franky-sim has no guiding: the arm stays still, every action is zero)."""

@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 
 SCRIPT = """
@@ -20,6 +22,7 @@ print(cls.__module__, "franky" in sys.modules)
 """
 
 
+@pytest.mark.slow  # a fresh interpreter importing lerobot and torch
 def test_lerobot_discovers_the_robot_without_importing_franky():
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
     out = subprocess.run(
