@@ -13,10 +13,13 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 HEAVY = ("torch", "lerobot", "stable_baselines3", "rerun")  # seconds to import; mujoco, gymnasium: ~0.3 s
 COMMANDS = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["scripts"]
+# Commands parsed by draccus over LeRobot's own config classes (a RobotConfig subclass), as lerobot-record
+# is: their --help needs those classes, so it waits for LeRobot's import like LeRobot's commands do.
+LEROBOT_CONFIG_COMMANDS = {"seq2seq-franka-deploy", "seq2seq-franka-record"}
 
 
 @pytest.mark.slow  # one Python process per command
-@pytest.mark.parametrize("command", sorted(COMMANDS))
+@pytest.mark.parametrize("command", sorted(set(COMMANDS) - LEROBOT_CONFIG_COMMANDS))
 def test_a_command_module_imports_nothing_heavy_before_parsing(command: str) -> None:
     module, _, func = COMMANDS[command].partition(":")
     code = (
