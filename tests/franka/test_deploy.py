@@ -22,11 +22,16 @@ from dataset_tools import schema
 from dataset_tools.reader import read_episodes
 from dataset_tools.validate import validate
 from lerobot_robot_franka_seq2seq import FrankaSeq2Seq, FrankaSeq2SeqConfig
+from lerobot_robot_franka_seq2seq.config_franka_seq2seq import SafetyConfig
 from lerobot_robot_franka_seq2seq.deploy import DeployConfig, deploy
 from lerobot_robot_franka_seq2seq.franka_seq2seq import schema_name
 from lerobot_robot_franka_seq2seq.kinesthetic import ScriptedMarker, record_kinesthetic
 from lerobot_seq2seq.modeling_seq2seq import Seq2SeqPolicy
 from tests.franka.test_kinesthetic import HandArm, _events, _hand
+
+# These tests run the policy's episodes, not the speed limit (test_safety.py and test_franky_sim.py
+# trip it): on this loaded 2-core machine a late control period can push a 0.02 m step past 0.25 m/s.
+LOOSE_SPEED = 1.0  # m/s
 
 REPO = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
@@ -85,6 +90,7 @@ def test_lerobot_rollout_on_franky_sim(franky_sim_server, trained, tmp_path):
         LEROBOT_ROLLOUT, "--strategy.type=episodic", f"--policy.path={ckpt}", "--policy.device=cpu",
         "--robot.type=franka_seq2seq", f"--robot.robot_ip={franky_sim_server}", "--robot.realtime=ignore",
         f"--robot.home_position=[{home[0]},{home[1]},{home[2]}]",
+        f"--robot.safety.max_linear_speed={LOOSE_SPEED}",
         "--fps=10", "--dataset.fps=10", "--dataset.repo_id=local/rollout_franka", f"--dataset.root={root}",
         "--dataset.num_episodes=1", f"--dataset.episode_time_s={EPISODE_S}", "--dataset.reset_time_s=0",
         "--dataset.push_to_hub=false", "--dataset.single_task=open the door",
@@ -126,7 +132,10 @@ def test_deploy_command_records_each_episode(franky_sim_server, trained, tmp_pat
         policy_path=ckpt,
         output_dir=tmp_path / "deploy",
         robot=FrankaSeq2SeqConfig(
-            robot_ip=franky_sim_server, realtime="ignore", home_position=tuple(float(v) for v in home)
+            robot_ip=franky_sim_server,
+            realtime="ignore",
+            home_position=tuple(float(v) for v in home),
+            safety=SafetyConfig(max_linear_speed=LOOSE_SPEED),
         ),
         episodes=2,
         max_seconds=8.0,
