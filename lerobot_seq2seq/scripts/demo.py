@@ -31,8 +31,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-REPO = Path(__file__).resolve().parents[2]
-CONFIGS = REPO / "configs"
+# The training configs ship with the package (package data; the repository's configs/ links here), so that
+# an installed wheel runs the demo too.
+CONFIGS = Path(__file__).resolve().parents[1] / "configs"
 
 
 def config_for(env: str, variant: str = "seq2seq") -> Path:
