@@ -24,7 +24,7 @@ test-fast: setup
 lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
-	$(VENV)/bin/mypy lerobot_seq2seq lerobot_policy_seq2seq dataset_tools sim_envs
+	$(VENV)/bin/mypy lerobot_seq2seq lerobot_policy_seq2seq lerobot_robot_franka_seq2seq dataset_tools sim_envs
 
 format: setup
 	$(VENV)/bin/ruff format .
