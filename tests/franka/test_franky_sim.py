@@ -210,6 +210,7 @@ def test_observation_agrees_with_the_simulator_task(make_robot):
     _stream(robot, 3, dz=-0.01)
 
 
+@pytest.mark.slow  # real-time motion on the simulator: seconds
 def test_homing_moves_to_the_home_pose_then_holds(franky_sim_server):
     probe = FrankaSeq2Seq(_config(franky_sim_server))
     probe.connect()
