@@ -5,6 +5,7 @@ stopped and refuses to move until recover()), dry run, reflexes with and without
 from __future__ import annotations
 
 import re
+import sys
 
 import numpy as np
 import pytest
@@ -21,6 +22,7 @@ from lerobot_robot_franka_seq2seq import (
     SafetyLimitError,
     WrenchConfig,
 )
+from lerobot_robot_franka_seq2seq.backend import FrankyBackend
 from lerobot_robot_franka_seq2seq.franka_seq2seq import ACTION_KEYS, OBS_KEYS, schema_name
 from tests.franka.fakes import HOME_POSITION, FakeArm
 
@@ -249,3 +251,12 @@ def test_netft_source_selected_by_config(netft_server):
         assert not arm.tracking
     finally:
         robot.disconnect()
+
+
+def test_without_franky_connect_names_the_extra_to_install(monkeypatch):
+    """franky-control is the optional `franka` extra: connecting without it says what to install, and
+    everything else (configs, safety, fakes) works without it."""
+    monkeypatch.setitem(sys.modules, "franky", None)  # what `import franky` meets when it is not installed
+    backend = FrankyBackend(FrankaSeq2SeqConfig(robot_ip="127.0.0.1"))
+    with pytest.raises(ImportError, match=re.escape("pip install -e '.[franka]'")):
+        backend.connect()
