@@ -430,22 +430,23 @@ class Seq2SeqPolicy(ModelCardMixin, PreTrainedPolicy):
             loss = loss + self.config.oracle_weight * parts["latent_mse"]  # Eq. 7
         return loss, {k: float(v.detach()) for k, v in parts.items()}
 
-    def _planar_augmented(self, ep: EpisodeBatch) -> EpisodeBatch:
-        """The pairs of `ep`, each under its own random planar transform (Seq2SeqConfig.augment_planar,
-        symmetry.py), drawn from torch's generator (lerobot-train's --seed). Observations are transformed in
+    def _planar_augmented(self, ep: EpisodeBatch, tf: PlanarTransforms | None = None) -> EpisodeBatch:
+        """The pairs of `ep`, each under its own planar transform (Seq2SeqConfig.augment_planar, symmetry.py):
+        `tf`, or drawn from torch's generator (lerobot-train's --seed). Observations are transformed in
         physical units and standardised again; padding is left as it was."""
         cfg = self.config
         B = ep.explore_obs.shape[0]
-        rng = np.random.default_rng(int(torch.randint(0, 2**62, (1,))))
-        tf = PlanarTransforms.sample(
-            B, (cfg.augment_planar[0], cfg.augment_planar[1], cfg.augment_planar[2]), rng
-        )
+        if tf is None:
+            rng = np.random.default_rng(int(torch.randint(0, 2**62, (1,))))
+            ranges = (cfg.augment_planar[0], cfg.augment_planar[1], cfg.augment_planar[2])
+            tf = PlanarTransforms.sample(B, ranges, rng)
         up = (cfg.augment_planar_up[0], cfg.augment_planar_up[1], cfg.augment_planar_up[2])
         dev, dt = ep.explore_obs.device, ep.explore_obs.dtype
         loc, scale = self.state_loc.to(dev), self.state_scale.to(dev)  # (O,), (O,)
         obs = (self._physical(ep.explore_obs)).cpu().double().numpy()  # (B, T, O) physical
         start = obs[:, 0, schema.POSE_SLICE]  # (B, 6) the episode's first EE pose
-        new_obs = torch.from_numpy(transform_states(obs, tf, up)).to(dev, dt) * scale + loc  # (B, T, O)
+        # raw = standardised * scale + loc (see __init__), so back: (raw - loc) / scale
+        new_obs = (torch.from_numpy(transform_states(obs, tf, up)).to(dev, dt) - loc) / scale  # (B, T, O)
         act = torch.from_numpy(transform_actions(ep.explore_act.cpu().double().numpy(), start, tf, up))
         prev = torch.from_numpy(transform_relative(ep.skill_prev.cpu().double().numpy(), start, tf, up))
         target = torch.from_numpy(transform_relative(ep.skill_target.cpu().double().numpy(), start, tf, up))

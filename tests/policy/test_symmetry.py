@@ -131,6 +131,20 @@ def test_training_sees_each_pair_transformed_and_evaluation_does_not(synthetic_r
     plain.load_state_dict(policy.state_dict())
     batch = pre(batch_of(training_dataset(cfg, synthetic_root), list(range(0, 64, 4))))
     ep = policy._episodes(batch)
+    B = ep.explore_obs.shape[0]
+    # the identity gives the pairs back exactly as they were, in the model's (standardised) units
+    same = policy._planar_augmented(ep, PlanarTransforms(np.zeros(B), np.zeros(B), np.zeros(B)))
+    for name in ("explore_obs", "explore_act", "skill_prev", "skill_target"):
+        torch.testing.assert_close(getattr(same, name), getattr(ep, name), atol=2e-5, rtol=1e-5)
+    # a turn: the physical observations are symmetry.transform_states of the physical ones
+    tf = PlanarTransforms(np.full(B, 0.01), np.full(B, -0.02), np.full(B, 0.1))
+    turned = policy._planar_augmented(ep, tf)
+    raw = policy._physical(ep.explore_obs).double().numpy()
+    expect = torch.from_numpy(transform_states(raw, tf)).float()
+    valid = ep.explore_mask
+    torch.testing.assert_close(
+        policy._physical(turned.explore_obs)[valid], expect[valid], atol=1e-4, rtol=1e-4
+    )
     torch.manual_seed(3)
     aug = policy._planar_augmented(ep)
     # padding untouched, valid steps moved; the pair stays a pair: via-points = cumulated actions' frame
