@@ -129,6 +129,13 @@ VARIANTS: dict[str, Variant] = {
             (*pinned("0.4.0"), "--policy.augment_planar=[0.01,0.01,0.087]"),
             "seq2seq_v040_planar",
         ),
+        # lever 5: one Gaussian instead of a mixture of five (the mode can no longer jump between components)
+        Variant(
+            "Seq2Seq (0.4.0 defaults; 1 mixture component)",
+            "seq2seq",
+            (*pinned("0.4.0"), "--policy.n_components=1"),
+            "seq2seq_v040_k1",
+        ),
         # demonstrations recorded under every perturbation (`table.py --data-randomize realistic`): longer
         # episodes, as the door's "longer episodes" variant (start jitter lengthens the exploration)
         Variant(
