@@ -1,10 +1,10 @@
 """seq2seq-rl: train, evaluate and record with the paper's RL baselines (docs/rl_baselines.md).
 
-    seq2seq-rl train --method sac_mdp --task door_open --total-steps 100000 \
+    seq2seq-rl train --method sac_mdp --env door_open --total-steps 100000 \
         --output-dir outputs/rl/door_sac_mdp
     seq2seq-rl resume --output-dir outputs/rl/door_sac_mdp --total-steps 500000   # after a stop, or longer
-    seq2seq-rl evaluate --checkpoint outputs/rl/door_sac_mdp/checkpoint --episodes 200 --seed 10000
-    seq2seq-rl record --checkpoint outputs/rl/door_sac_mdp/checkpoint --episodes 50 --root data/door_open_sac
+    seq2seq-rl evaluate --policy.path outputs/rl/door_sac_mdp/checkpoint --episodes 200 --seed 10000
+    seq2seq-rl record --policy.path outputs/rl/door_sac_mdp/checkpoint --episodes 50 --root data/door_open_sac
     seq2seq-rl plot --curve SAC-MDP=outputs/rl/door_sac_mdp/curve.csv --png docs/rl_curves/door_open.png
 
 `train` takes every field of `RLConfig` (config.py) as --<field-with-dashes>. The checkpoint folder also
@@ -23,13 +23,14 @@ from pathlib import Path
 from typing import Any
 
 from lerobot_seq2seq.baselines.config import METHODS, RLConfig
+from lerobot_seq2seq.scripts.help_format import DefaultsHelpFormatter
 
 EXIT_OK, EXIT_INVALID = 0, 1
 _SKIP = {"extra", "method"}
 
 
 def _add_config_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--method", required=True, choices=list(METHODS))
+    p.add_argument("--method", required=True, choices=list(METHODS), help="the baseline")
     for f in dataclasses.fields(RLConfig):
         if f.name in _SKIP:
             continue
@@ -37,7 +38,9 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
         kind: Any = type(default) if default is not None else str
         if kind is bool:
             kind = _bool
-        p.add_argument(f"--{f.name.replace('_', '-')}", dest=f.name, type=kind, default=default)
+        # the task is --env in every other command; --task stays accepted
+        names = ["--env", "--task"] if f.name == "task" else [f"--{f.name.replace('_', '-')}"]
+        p.add_argument(*names, dest=f.name, type=kind, default=default, help=f"RLConfig.{f.name}")
 
 
 def _bool(text: str) -> bool:
@@ -59,7 +62,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = p.add_subparsers(dest="command", required=True)
     t = sub.add_parser(
-        "train", help="train one baseline; curve, checkpoint and final evaluation in --output-dir"
+        "train",
+        help="train one baseline; curve, checkpoint and final evaluation in --output-dir",
+        formatter_class=DefaultsHelpFormatter,
     )
     _add_config_args(t)
     c = sub.add_parser(
@@ -67,14 +72,32 @@ def build_parser() -> argparse.ArgumentParser:
     )
     c.add_argument("--output-dir", required=True, help="the run folder (its run.json gives the config)")
     c.add_argument("--total-steps", type=int, default=None, help="raise the run's total_steps to extend it")
-    e = sub.add_parser("evaluate", help="seq2seq-eval of an RL checkpoint")
-    e.add_argument("--checkpoint", required=True)
-    e.add_argument("--episodes", type=int, default=200)
-    e.add_argument("--seed", type=int, default=0)
-    e.add_argument("--n-envs", type=int, default=10)
-    e.add_argument("--output-dir", default=None)
-    r = sub.add_parser("record", help="record demonstrations with an RL agent as the skill expert")
-    r.add_argument("--checkpoint", required=True)
+    e = sub.add_parser(
+        "evaluate", help="seq2seq-eval of an RL checkpoint", formatter_class=DefaultsHelpFormatter
+    )
+    e.add_argument(
+        "--policy.path",
+        "--checkpoint",
+        dest="checkpoint",
+        required=True,
+        help="an RL run's checkpoint folder",
+    )
+    e.add_argument("--episodes", type=int, default=200, help="held-out episodes")
+    e.add_argument("--seed", type=int, default=0, help="episode j uses seed EVAL_SEED_BASE + seed + j")
+    e.add_argument("--n-envs", type=int, default=10, help="envs stepping together")
+    e.add_argument("--output-dir", default=None, help="where eval_info.json goes (default: not written)")
+    r = sub.add_parser(
+        "record",
+        help="record demonstrations with an RL agent as the skill expert",
+        formatter_class=DefaultsHelpFormatter,
+    )
+    r.add_argument(
+        "--policy.path",
+        "--checkpoint",
+        dest="checkpoint",
+        required=True,
+        help="an RL run's checkpoint folder",
+    )
     r.add_argument("--episodes", type=int, default=50)
     r.add_argument("--root", required=True)
     r.add_argument("--seed", type=int, default=0)

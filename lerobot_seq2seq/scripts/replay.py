@@ -819,7 +819,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "on the recorded exploration",
     )
     src.add_argument(
-        "--policy.device", dest="policy_device", default="cpu", help="torch device (default cpu)"
+        "--device", "--policy.device", dest="policy_device", default="cpu", help="torch device (default cpu)"
     )
     src.add_argument(
         "--env", default="door_open", help="task of a live rollout (door_open, snap_on, ...) or its gym id"

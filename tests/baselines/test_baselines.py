@@ -255,3 +255,13 @@ def test_record_with_the_agent_as_skill_expert(runs: dict[str, Path], tmp_path: 
         main(["record", "--checkpoint", str(runs["rmf_sac"] / "checkpoint"), "--root", str(tmp_path / "x")])
         == 1
     )
+
+
+def test_the_cli_takes_the_flag_names_of_the_other_commands() -> None:
+    """--env and --policy.path as in seq2seq-eval; the older --task and --checkpoint stay accepted."""
+    p = cli.build_parser()
+    assert p.parse_args(["train", "--method", "sac_mdp", "--env", "snap_on"]).task == "snap_on"
+    assert p.parse_args(["train", "--method", "sac_mdp", "--task", "snap_on"]).task == "snap_on"
+    for flag in ("--policy.path", "--checkpoint"):
+        assert p.parse_args(["evaluate", flag, "ckpt"]).checkpoint == "ckpt"
+        assert p.parse_args(["record", flag, "ckpt", "--root", "r"]).checkpoint == "ckpt"

@@ -278,6 +278,8 @@ def test_without_a_display_the_recording_is_saved_instead_of_spawning_a_viewer(m
     args = replay.parse_args(["--policy.path", "ckpt", "--env", "snap_on", "--seed", "7"])
     assert args.save == str(Path("outputs") / "replay" / "snap_on_seed7.rrd")
     assert replay.parse_args(["--root", "d", "--save", "x.rrd"]).save == "x.rrd"  # a choice is kept
+    for flag in ("--device", "--policy.device"):  # --device as in the other commands; the old name kept
+        assert replay.parse_args(["--root", "d", flag, "cuda", "--save", "x.rrd"]).policy_device == "cuda"
     with pytest.raises(SystemExit):
         replay.parse_args(["--root", "d", "--spawn"])
     assert "--spawn needs a display" in capsys.readouterr().err
