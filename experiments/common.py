@@ -24,13 +24,15 @@ from lerobot_seq2seq.scripts.demo import config_for, train
 from lerobot_seq2seq.scripts.eval import EvalConfig, evaluate
 from lerobot_seq2seq.scripts.stats import SuccessRate
 from lerobot_seq2seq.selection import SELECTION_FILE, select_checkpoint, selected_checkpoint
+from lerobot_seq2seq.train_configs import TRAIN_CONFIGS
 
 TRAIN_SEEDS = (1000, 1001, 1002)  # lerobot-train --seed of the three training seeds of every learned result
 
 
 @dataclass(frozen=True)
 class Variant:
-    """A learned row: a training config of configs/ (`<task>_<config>.json`) plus overrides."""
+    """A learned row: a training config of configs/ (`<task>_<config>.json`, lerobot_seq2seq.train_configs)
+    plus overrides."""
 
     name: str
     config: str
@@ -39,6 +41,11 @@ class Variant:
     steps: int | None = None  # None: the experiment's --steps
     scheduler: bool = True  # fit warm-up and decay to the steps (the seq2seq family; not ACT / Diffusion)
     holdout: float = 0.0  # share of the demonstrations held out (the last ones) to select a checkpoint on
+
+    def __post_init__(self) -> None:
+        known = [c.variant for c in TRAIN_CONFIGS]
+        if self.config not in known:
+            raise ValueError(f"Variant {self.name!r}: config {self.config!r}, expected one of {known}")
 
     @property
     def folder(self) -> str:
