@@ -1,6 +1,7 @@
 """The training configs of `configs/` (`lerobot-train --config_path=configs/<task>_<variant>.json`), defined
-once here with the task as a parameter: every task of the registry gets every variant, and the two tasks'
-files differ only in the dataset. The files are generated from this module and shipped as package data:
+once here with the task as a parameter: every task of the registry that ships with the package gets every
+variant, and the tasks' files differ only in the dataset. The files are generated from this module and
+shipped as package data:
 
     python -m lerobot_seq2seq.train_configs          # rewrite lerobot_seq2seq/configs/<task>_<variant>.json
 
@@ -17,7 +18,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sim_envs.tasks.registry import task_names
+from sim_envs.tasks.registry import all_tasks
 
 CONFIGS_DIR = Path(__file__).resolve().parent / "configs"
 
@@ -110,9 +111,14 @@ def render(task: str, config: TrainConfig) -> str:
     return json.dumps(config.for_task(task), indent=2) + "\n"
 
 
+def shipped_tasks() -> list[str]:
+    """The registry's tasks that ship with the package (sim_envs/tasks), not those a caller registers."""
+    return [s.name for s in all_tasks() if s.env_entry_point.startswith("sim_envs.")]
+
+
 def expected_files() -> dict[str, str]:
-    """{file name: text} of every config of every registered task."""
-    return {f"{t}_{c.variant}.json": render(t, c) for t in task_names() for c in TRAIN_CONFIGS}
+    """{file name: text} of every config of every shipped task."""
+    return {f"{t}_{c.variant}.json": render(t, c) for t in shipped_tasks() for c in TRAIN_CONFIGS}
 
 
 def stale(directory: Path = CONFIGS_DIR) -> list[str]:

@@ -13,7 +13,8 @@ from sim_envs.tasks.registry import task_names
 def test_the_shipped_configs_are_the_generated_ones():
     assert tc.stale() == [], "configs/ is stale: run `python -m lerobot_seq2seq.train_configs`"
     names = {p.name for p in tc.CONFIGS_DIR.glob("*.json")}
-    assert names == {f"{t}_{c.variant}.json" for t in task_names() for c in tc.TRAIN_CONFIGS}
+    assert names == {f"{t}_{c.variant}.json" for t in tc.shipped_tasks() for c in tc.TRAIN_CONFIGS}
+    assert {"door_open", "snap_on"} <= set(tc.shipped_tasks()) <= set(task_names())
 
 
 def test_a_hand_edit_or_a_stray_file_is_reported(tmp_path: Path):
