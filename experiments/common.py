@@ -143,6 +143,12 @@ VARIANTS: dict[str, Variant] = {
             (*pinned("0.4.0"), "--policy.n_components=1"),
             "seq2seq_v040_k1",
         ),
+        Variant(
+            "Seq2Seq (0.4.0 defaults; 10 mixture components)",
+            "seq2seq",
+            (*pinned("0.4.0"), "--policy.n_components=10"),
+            "seq2seq_v040_k10",
+        ),
         # demonstrations recorded under every perturbation (`table.py --data-randomize realistic`): longer
         # episodes, as the door's "longer episodes" variant (start jitter lengthens the exploration)
         Variant(
