@@ -40,7 +40,7 @@ from lerobot_robot_franka_seq2seq.franka_seq2seq import (
     RobotStoppedError,
 )
 from lerobot_robot_franka_seq2seq.safety import SafetyLimitError
-from lerobot_seq2seq.scripts.stats import SuccessRate, mean_or_nan
+from lerobot_seq2seq.scripts.stats import SuccessRate, json_safe, mean_or_nan
 
 logger = logging.getLogger(__name__)
 
@@ -198,16 +198,6 @@ class DeployConfig:
             raise ValueError("invalid DeployConfig: " + "; ".join(p))
 
 
-def _json_safe(x: Any) -> Any:
-    if isinstance(x, float) and not np.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_json_safe(v) for v in x]
-    return x
-
-
 def deploy(
     cfg: DeployConfig, robot: FrankaSeq2Seq | None = None, judge: Judge = keyboard_judge, pace: bool = True
 ) -> dict[str, Any]:
@@ -250,7 +240,7 @@ def deploy(
         "episodes": [asdict(r) for r in rows],
     }
     cfg.output_dir.mkdir(parents=True, exist_ok=True)
-    (cfg.output_dir / "deploy_info.json").write_text(json.dumps(_json_safe(out), indent=2))
+    (cfg.output_dir / "deploy_info.json").write_text(json.dumps(json_safe(out), indent=2))
     return out
 
 

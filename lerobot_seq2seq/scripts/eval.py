@@ -56,7 +56,7 @@ import numpy as np
 
 from dataset_tools import schema
 from lerobot_seq2seq.scripts.help_format import DefaultsHelpFormatter
-from lerobot_seq2seq.scripts.stats import SuccessRate, mean_or_nan
+from lerobot_seq2seq.scripts.stats import SuccessRate, json_safe, mean_or_nan
 
 EXPERT = "expert"  # --policy.path expert: the task's scripted exploration + oracle skill pair
 EXIT_OK, EXIT_INVALID, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -701,19 +701,9 @@ def markdown_table(out: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _json_safe(x: Any) -> Any:
-    if isinstance(x, float) and not np.isfinite(x):
-        return None
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_json_safe(v) for v in x]
-    return x
-
-
 def write_outputs(output_dir: Path, out: dict[str, Any]) -> None:
     output_dir.mkdir(parents=True, exist_ok=True)
-    (output_dir / "eval_info.json").write_text(json.dumps(_json_safe(out), indent=2))
+    (output_dir / "eval_info.json").write_text(json.dumps(json_safe(out), indent=2))
     (output_dir / "eval_table.md").write_text(markdown_table(out))
 
 

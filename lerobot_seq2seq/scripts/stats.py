@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from statistics import NormalDist
+from typing import Any
 
 
 def z_value(confidence: float = 0.95) -> float:
@@ -69,3 +70,15 @@ class SuccessRate:
 
 def mean_or_nan(values: list[float]) -> float:
     return float(sum(values) / len(values)) if values else float("nan")
+
+
+def json_safe(x: Any) -> Any:
+    """`x` with every non-finite float (NaN, inf) replaced by None, through dicts, lists and tuples: what
+    JSON can hold (eval_info.json, deploy_info.json)."""
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    if isinstance(x, dict):
+        return {k: json_safe(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [json_safe(v) for v in x]
+    return x
