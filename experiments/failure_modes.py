@@ -17,8 +17,10 @@ from pathlib import Path
 
 import numpy as np
 
-YAW_TOLERANCE = math.radians(1.0)  # rad, the task's yaw criterion
-POSITION_TOLERANCE = 0.005  # m, the task's position criterion
+from sim_envs.tasks.snap_on import MAX_POS_ERROR, MAX_YAW_ERROR
+
+YAW_TOLERANCE = float(MAX_YAW_ERROR)  # rad, the task's yaw criterion
+POSITION_TOLERANCE = float(MAX_POS_ERROR)  # m, the task's position criterion
 
 
 def failure_modes(episodes: list[dict]) -> dict[str, float]:
