@@ -268,8 +268,8 @@ def test_snap_on_episode_draws_rail_socket_and_latch(tmp_path) -> None:
     assert not any("cabin" in e or "door" in e for e in rrd.entities)
 
 
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="the display check is X11 / Wayland's")
 def test_without_a_display_the_recording_is_saved_instead_of_spawning_a_viewer(monkeypatch, capsys) -> None:
-    monkeypatch.setattr(sys, "platform", "linux")
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     args = replay.parse_args(["--root", "data/door_open", "--episode", "3"])
