@@ -149,6 +149,34 @@ VARIANTS: dict[str, Variant] = {
             (*pinned("0.4.0"), "--policy.n_components=10"),
             "seq2seq_v040_k10",
         ),
+        # lever 5's rest: a 5x lower floor on the mixture's standard deviations (0.05 -> 0.01 standardised
+        # units, ~0.23 -> ~0.05 deg of yaw): can the components sharpen to the tolerance the skill needs?
+        Variant(
+            "Seq2Seq (0.4.0 defaults; min_std 0.01)",
+            "seq2seq",
+            (*pinned("0.4.0"), "--policy.min_std=0.01"),
+            "seq2seq_v040_minstd001",
+        ),
+        # lever 7's rest, each alone: regularisation (dropout 0.1 -> 0.3, weight decay 1e-4 -> 0.05) and half
+        # the learning rate (1e-3 -> 5e-4, the warm-up and cosine decay unchanged)
+        Variant(
+            "Seq2Seq (0.4.0 defaults; dropout 0.3)",
+            "seq2seq",
+            (*pinned("0.4.0"), "--policy.dropout=0.3"),
+            "seq2seq_v040_dropout03",
+        ),
+        Variant(
+            "Seq2Seq (0.4.0 defaults; weight decay 0.05)",
+            "seq2seq",
+            (*pinned("0.4.0"), "--policy.optimizer_weight_decay=0.05"),
+            "seq2seq_v040_wd005",
+        ),
+        Variant(
+            "Seq2Seq (0.4.0 defaults; lr 5e-4)",
+            "seq2seq",
+            (*pinned("0.4.0"), "--policy.optimizer_lr=0.0005"),
+            "seq2seq_v040_lr5e4",
+        ),
         # demonstrations recorded under every perturbation (`table.py --data-randomize realistic`): longer
         # episodes, as the door's "longer episodes" variant (start jitter lengthens the exploration)
         Variant(
