@@ -6,7 +6,7 @@ seeds.
         --dagger-seeds 3 --out outputs/exp/door_open/demos
 
 Plain: nested datasets (demonstrations with recording seeds 0..n-1, so each holds the smaller ones), each of
-`--variants` (experiments/common.py; default Seq2Seq) trained on each for each training seed, evaluated on
+`--variants` (lerobot_seq2seq/variants; default Seq2Seq) trained on each for each training seed, evaluated on
 `--eval-episodes` held-out episodes. Interaction steps of a plain point: the env steps of its n expert
 episodes. DAgger: one `seq2seq-dagger` run per training seed (5 expert demonstrations, then the policy
 explores, plans, and the expert corrects its failed skills, up to `--max-demos`, stopping after 10
@@ -51,12 +51,11 @@ import numpy as np
 from dataset_tools.subset import subset
 from dataset_tools.writer import write_text_atomic
 from lerobot_seq2seq.scripts.demo import config_for
+from lerobot_seq2seq.variants import TRAIN_SEEDS, VARIANTS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import (
-    TRAIN_SEEDS,
-    VARIANTS,
     add_training_arguments,
     dataset,
     evaluated,
@@ -347,8 +346,8 @@ def main(argv: list[str] | None = None) -> int:
     )  # fmt: skip
     ap.add_argument(
         "--variants", default="Seq2Seq", type=lambda s: [v.strip() for v in s.split(",") if v.strip()],
-        help="comma-separated variants of experiments/common.py, e.g. 'Seq2Seq,Seq2Seq-Oracle'; the DAgger "
-        "data are trained as the first",
+        help="comma-separated variants of lerobot_seq2seq.variants, e.g. 'Seq2Seq,Seq2Seq-Oracle'; the "
+        "DAgger data are trained as the first",
     )  # fmt: skip
     add_training_arguments(ap)
     ap.add_argument("--dagger-seeds", type=int, default=3, help="DAgger runs (0: none)")

@@ -22,18 +22,11 @@ from typing import Any
 
 import numpy as np
 
+from lerobot_seq2seq.variants import TRAIN_SEEDS, VARIANTS, Variant
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import (
-    TRAIN_SEEDS,
-    VARIANTS,
-    SeedSummary,
-    Variant,
-    evaluated,
-    last_checkpoint,
-    rate_of,
-    seed_results,
-)
+from common import SeedSummary, evaluated, last_checkpoint, rate_of, seed_results
 from pose_diagnosis import held_out_plan_errors
 
 from dataset_tools.writer import write_text_atomic

@@ -24,10 +24,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+from lerobot_seq2seq.variants import VARIANTS
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import (
-    VARIANTS,
     SeedSummary,
     add_training_arguments,
     evaluated,

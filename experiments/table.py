@@ -5,7 +5,7 @@ seeds each, on the same expert demonstrations and the same held-out episodes.
         --out outputs/exp/snap_on
 
 Records `--episodes` expert demonstrations (seeds 0..), trains each variant of `--variants` (default:
-Table I's, experiments/common.py TABLE_VARIANTS) with lerobot-train for each training seed (1000, 1001,
+Table I's, lerobot_seq2seq/variants.py TABLE_VARIANTS) with lerobot-train for each training seed (1000, 1001,
 1002), evaluates every checkpoint with seq2seq-eval on `--eval-episodes` held-out seeded episodes (the
 same for all), and writes `table.md`, `table.json` and `table.png` into `--out`. Resumable: finished steps
 are skipped. `--data-randomize realistic` records the demonstrations under sensor and dynamics
@@ -22,12 +22,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+from lerobot_seq2seq.variants import TABLE_VARIANTS, TRAIN_SEEDS, VARIANTS
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import (
-    TABLE_VARIANTS,
-    TRAIN_SEEDS,
-    VARIANTS,
     SeedSummary,
     add_training_arguments,
     dataset,

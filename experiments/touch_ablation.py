@@ -27,9 +27,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from lerobot_seq2seq.variants import TRAIN_SEEDS, VARIANTS
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import TRAIN_SEEDS, VARIANTS, SeedSummary, evaluated, last_checkpoint, rate_of
+from common import SeedSummary, evaluated, last_checkpoint, rate_of
 
 CONDITIONS: dict[str, dict[str, Any]] = {
     "zero wrench": {"zero_wrench": True},

@@ -40,7 +40,7 @@ LEGACY_DEFAULTS: dict[str, Any] = {
     "encoder_feature_floor": [1e-4, 1e-3],  # default [5e-4, 3e-3] since 0.4.0
 }
 # The defaults of each release that changed one, for the experiments that pin an older generation
-# (experiments/common.py) and the tests: {release: {field: value}} over the fields of LEGACY_DEFAULTS.
+# (lerobot_seq2seq/variants.py) and the tests: {release: {field: value}} over the fields of LEGACY_DEFAULTS.
 RELEASE_DEFAULTS: dict[str, dict[str, Any]] = {
     "0.1.0": dict(LEGACY_DEFAULTS),
     "0.2.0": {

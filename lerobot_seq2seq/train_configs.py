@@ -7,7 +7,7 @@ shipped as package data:
 
 tests/policy/test_train_configs.py fails when a file is not what this module generates (edit here, then
 regenerate). Each policy section holds only what differs from the policy's own defaults; what the
-experiments change per row is in experiments/common.py (flags on top of one of these).
+experiments change per row is in lerobot_seq2seq/variants.py (flags on top of one of these).
 """
 
 from __future__ import annotations
