@@ -31,7 +31,7 @@ fi
 echo ">> installing lerobot-seq2seq and its dependencies into $VENV (first time: a few minutes)"
 "$VENV/bin/python" -m pip install --quiet --upgrade pip
 # franka-sim: franky-control + franky-sim for tests/franka (the Franka plugin; pure wheels, no torch change)
-"$VENV/bin/python" -m pip install --quiet -e ".[dev,franka-sim]"
+"$VENV/bin/python" -m pip install --quiet -e ".[dev,franka-sim,cluster]"
 if "$VENV/bin/python" -c "$native_modules" 2>/dev/null; then
   echo native=1 >"$stamp"
 else
