@@ -58,7 +58,7 @@ RELEASE_DEFAULTS["0.4.0"] = {
 }
 PLAN_SAMPLING = ("mode", "sample")
 # Encoder input features computed from the exploration's EE pose (Seq2SeqConfig.encoder_features).
-ENCODER_FEATURES = ("pose_increment", "pose_from_start")
+ENCODER_FEATURES = ("pose_increment", "pose_from_start", "pose_from_contact")
 
 
 def require(owner: str, ok: bool, field_name: str, value: object, allowed: str) -> None:
@@ -203,7 +203,11 @@ class Seq2SeqConfig(PreTrainedConfig):
             own preprocessing; the dataset keeps its 18-D observation), each standardised per exploration
             step with statistics fixed from the training data at creation (`Seq2Seq.feature_loc/scale`):
             "pose_increment" is the EE pose's change since the previous step, pose_t - pose_{t-1} (6);
-            "pose_from_start" the EE pose relative to the exploration's first pose, pose_t - pose_0 (6).
+            "pose_from_start" the EE pose relative to the exploration's first pose, pose_t - pose_0 (6);
+            "pose_from_contact" the EE pose relative to its pose at the first touch, p_t - p_{t_c} from t_c on
+            and 0 before (6; t_c: the first step whose force differs from the start reading by more than
+            `contact_threshold`; an option, issue 26's "contact onset": the track's shape after the touch,
+            the slide's slope, without where the touch was).
             Why: the rail's yaw is the slope of the contact track, ~0.17 mm of x per degree and slide step,
             0.005 of the pose's dataset-wide standard deviation (33 mm); standardised per step (over
             episodes at the same step of the replayed exploration) the same change is ~0.2 units per
@@ -220,6 +224,10 @@ class Seq2SeqConfig(PreTrainedConfig):
             clean 85.7%, controller gains 71.3%, `realistic` told the latency 58.8%; with 0.1 mm, 1 mrad
             85.2%, 56.7%, 47.0%; with 2 mm, 10 mrad 68.0% clean on the seed where both made 88.5%;
             docs/results.md).
+        contact_threshold: N, the force change from the start reading (the mean of the first
+            `wrench_reference_frames` readings) that marks the first touch for "pose_from_contact"; the
+            white noise of a real sensor (0.3 N) stays well below the default 2 N, the snap-on's and the
+            door's first touches well above it. Used only with that feature.
         observation_latency_steps: L, the known latency of the robot's observations in control steps (a
             run-time setting, not used in training; take it from the sensing pipeline's data sheet or a
             measurement: a ROS pipeline feeding a 10 Hz loop is typically 1). The policy reads the
@@ -284,6 +292,7 @@ class Seq2SeqConfig(PreTrainedConfig):
     augment_planar_up: list[float] = field(default_factory=lambda: [0.0, 0.0, -1.0])
     encoder_features: list[str] = field(default_factory=lambda: ["pose_increment", "pose_from_start"])
     encoder_feature_floor: list[float] = field(default_factory=lambda: [5e-4, 3e-3])
+    contact_threshold: float = 2.0
     observation_latency_steps: int = 0
     homing: bool = True
     homing_tolerance: list[float] = field(default_factory=lambda: [0.0005, 0.005])
@@ -396,6 +405,7 @@ class Seq2SeqConfig(PreTrainedConfig):
             self.encoder_feature_floor,
             "two floats > 0: (position m, rotation rad)",
         )
+        _require(self.contact_threshold > 0, "contact_threshold", self.contact_threshold, "a force > 0 (N)")
         _require(
             isinstance(self.observation_latency_steps, int) and 0 <= self.observation_latency_steps <= 10,
             "observation_latency_steps",

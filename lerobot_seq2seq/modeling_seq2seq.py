@@ -24,6 +24,7 @@ from __future__ import annotations
 import copy
 import json
 import logging
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, ClassVar
 
@@ -51,15 +52,41 @@ from .symmetry import PlanarTransforms, transform_actions, transform_relative, t
 logger = logging.getLogger(__name__)
 
 
-def pose_features(obs: Tensor, names: list[str]) -> Tensor:
-    """The geometry features `names` (Seq2SeqConfig.encoder_features) of explorations (B, T, O): (B, T, 6k),
-    in the observation's units (standardised pose differences), before their per-step standardisation."""
+def pose_features(obs: Tensor, names: list[str], contact: ContactSpec | None = None) -> Tensor:
+    """The geometry features `names` (Seq2SeqConfig.encoder_features) of explorations (B, T, O), the
+    observation standardised and its wrench not referenced: (B, T, 6k), in the observation's units
+    (standardised pose differences), before their per-step standardisation. "pose_from_contact" needs
+    `contact` (where the first touch is: the force's change from the start reading, in N)."""
     pose = obs[..., schema.POSE_SLICE]  # (B, T, 6)
+
+    def from_contact() -> Tensor:
+        if contact is None:
+            raise ValueError("pose_from_contact needs the contact threshold and the wrench scale (contact=)")
+        w = obs[..., schema.WRENCH_SLICE][..., :3]  # (B, T, 3) force, standardised
+        ref = Seq2Seq.start_reference(w, contact.frames)  # (B, T, 3) causal start reading
+        force = ((w - ref) * contact.force_scale).norm(dim=-1)  # (B, T) N, the change since the start
+        touched = (force > contact.threshold).cumsum(dim=1) > 0  # (B, T) at or after the first touch
+        onset = touched.to(torch.int64).argmax(dim=1)  # (B,) first touch (0 where none: masked below)
+        at_onset = pose.gather(1, onset.view(-1, 1, 1).expand(-1, 1, pose.shape[-1]))  # (B, 1, 6)
+        return torch.where(touched.unsqueeze(-1), pose - at_onset, torch.zeros_like(pose))  # (B, T, 6)
+
     made = {
         "pose_increment": lambda: torch.diff(pose, dim=1, prepend=pose[:, :1]),  # (B, T, 6) p_t - p_{t-1}
         "pose_from_start": lambda: pose - pose[:, :1],  # (B, T, 6) p_t - p_0
+        "pose_from_contact": from_contact,  # (B, T, 6) p_t - p_{t_c} from the first touch t_c on, else 0
     }
     return torch.cat([made[name]() for name in names], dim=-1)  # (B, T, 6k)
+
+
+@dataclass(frozen=True)
+class ContactSpec:
+    """What counts as the first touch for "pose_from_contact": the force's change from the start reading
+    (the mean of the first `frames` readings, causally) above `threshold` N; `force_scale` (3,) turns the
+    standardised force back into N (the preprocessor's std)."""
+
+    threshold: float
+    frames: int
+    force_scale: Tensor
 
 
 class Seq2Seq(nn.Module):
@@ -116,6 +143,7 @@ class Seq2Seq(nn.Module):
 
     def encode(self, obs: Tensor, act: Tensor) -> Tensor:
         """Online beliefs z_1..z_T (B, T, Z) of exploration (o_t, a_t), obs standardised, act physical."""
+        raw = obs  # (B, T, O) the wrench not referenced: what the geometry features are fitted on
         if self.config.wrench_reference == "start":  # see Seq2SeqConfig.wrench_reference
             w = obs[..., schema.WRENCH_SLICE]  # (B, T, 6)
             w = w - self.start_reference(w, self.config.wrench_reference_frames)  # (B, T, 6) from the start
@@ -123,10 +151,16 @@ class Seq2Seq(nn.Module):
         parts = [obs]
         if self.config.encoder_features:
             T = obs.shape[1]
-            f = pose_features(obs, self.config.encoder_features)  # (B, T, F)
+            f = pose_features(raw, self.config.encoder_features, self.contact_spec())  # (B, T, F)
             parts.append((f - self.feature_loc[:T]) / self.feature_scale[:T])  # (B, T, F) per step
         tokens = torch.cat([*parts, act / self.action_scale], dim=-1)  # (B, T, O + F + A)
         return self.encoder(tokens)  # (B, T, Z)
+
+    def contact_spec(self) -> ContactSpec:
+        """The first touch of "pose_from_contact" (Seq2SeqConfig.contact_threshold), in this model's units."""
+        return ContactSpec(
+            self.config.contact_threshold, self.config.wrench_reference_frames, self.wrench_scale[:3]
+        )
 
     def estimate(self, z: Tensor) -> Tensor:
         """The hidden-pose estimate (..., 3), standardised, of beliefs z (..., Z): z itself when Z = 3 (Eq. 7
@@ -138,7 +172,7 @@ class Seq2Seq(nn.Module):
         """Fix the per-step statistics of the geometry features from training explorations (E, T, O),
         standardised, with their lengths (E,): mean and std over the episodes valid at each step, the std
         floored at `floor` (F,) (standardised units); steps no episode reaches keep (0, 1)."""
-        f = pose_features(explore_obs, self.config.encoder_features)  # (E, T, F)
+        f = pose_features(explore_obs, self.config.encoder_features, self.contact_spec())  # (E, T, F)
         T = f.shape[1]
         valid = (torch.arange(T) < lengths.view(-1, 1)).unsqueeze(-1).to(f.dtype)  # (E, T, 1)
         count = valid.sum(dim=0)  # (T, 1)

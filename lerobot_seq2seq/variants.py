@@ -146,6 +146,13 @@ VARIANTS: dict[str, Variant] = {
             (*pinned("0.4.0"), "--policy.min_std=0.01"),
             "seq2seq_v040_minstd001",
         ),
+        # lever 2's contact onset: the pose from the first touch as a third geometry feature
+        Variant(
+            "Seq2Seq (0.4.0 defaults; pose from contact)",
+            "seq2seq",
+            pinned("0.4.0", encoder_features=["pose_increment", "pose_from_start", "pose_from_contact"]),
+            "seq2seq_v040_contact",
+        ),
         # lever 7's rest, each alone: regularisation (dropout 0.1 -> 0.3, weight decay 1e-4 -> 0.05) and half
         # the learning rate (1e-3 -> 5e-4, the warm-up and cosine decay unchanged)
         Variant(

@@ -86,3 +86,46 @@ def test_a_floor_must_be_two_positive_numbers():
 def test_unknown_or_repeated_features_are_refused(value):
     with pytest.raises(ValueError, match=re.escape(f"Seq2SeqConfig.encoder_features={value!r} is invalid")):
         Seq2SeqConfig(encoder_features=value)
+
+
+def test_pose_from_contact_is_zero_before_the_first_touch_and_the_pose_change_since_it_after():
+    from lerobot_seq2seq.modeling_seq2seq import ContactSpec
+
+    T = 8
+    obs = torch.zeros(2, T, schema.STATE_DIM)
+    obs[..., schema.POSE_SLICE] = torch.randn(2, T, 6)
+    scale = torch.tensor([2.0, 2.0, 2.0])  # N per standardised unit
+    obs[0, 4:, 0] = 1.5  # 3 N on x from step 4: the first touch of episode 0
+    obs[1, 2:, 2] = 0.5  # 1 N on z: below the 2 N threshold, never a touch
+    obs[1, 6:, 2] = 2.0  # 4 N from step 6
+    spec = ContactSpec(threshold=2.0, frames=2, force_scale=scale)
+    f = pose_features(obs, ["pose_from_contact"], spec)
+    pose = obs[..., schema.POSE_SLICE]
+    torch.testing.assert_close(f[0, :4], torch.zeros(4, 6))
+    torch.testing.assert_close(f[0, 4:], pose[0, 4:] - pose[0, 4])
+    torch.testing.assert_close(f[1, :6], torch.zeros(6, 6))
+    torch.testing.assert_close(f[1, 6:], pose[1, 6:] - pose[1, 6])
+    # causal: what happens later never changes an earlier step's feature
+    later = obs.clone()
+    later[0, 6:, 0] = 9.0
+    later[0, 6:, schema.POSE_SLICE] += 1.0
+    torch.testing.assert_close(pose_features(later, ["pose_from_contact"], spec)[0, :6], f[0, :6])
+    with pytest.raises(ValueError, match="contact threshold"):
+        pose_features(obs, ["pose_from_contact"])
+
+
+def test_a_policy_with_the_contact_feature_trains_and_plans(synthetic_root):
+    cfg = small_config(  # the synthetic explorations touch at their third step: a one-reading start
+        encoder_features=["pose_increment", "pose_from_start", "pose_from_contact"], wrench_reference_frames=1
+    )
+    policy, pre, _ = build(cfg, synthetic_root)
+    assert policy.model.feature_loc.shape[-1] == 18
+    table = policy._table
+    assert table is not None
+    # the synthetic explorations touch: the contact feature is zero early and moves after the touch
+    f = pose_features(table.explore_obs, cfg.encoder_features, policy.model.contact_spec())[..., 12:]
+    assert (f[:, 0] == 0).all() and f.abs().sum() > 0
+    loss, _ = policy.forward(pre(batch_of(training_dataset(cfg, synthetic_root), [0, 1])))
+    assert torch.isfinite(loss)
+    with pytest.raises(ValueError, match="contact_threshold"):
+        Seq2SeqConfig(contact_threshold=0.0)
