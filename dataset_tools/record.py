@@ -26,10 +26,15 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
 
 from dataset_tools import schema
 from dataset_tools.episode import as_episode, episode_problems
 from dataset_tools.writer import EpisodeWriter, check_target, checkpoint_extra, restore_checkpoint
+from lerobot_seq2seq.harness.tasks import task_spec
+from sim_envs.experts import run_expert_episode
+from sim_envs.randomization import parse as parse_randomization
+from sim_envs.tasks import task_of_env
 
 CHECKPOINT_EVERY = 50  # kept episodes between checkpoints: few data files, little lost to a kill
 IMAGE_KEY = "observation.images.front"
@@ -40,35 +45,13 @@ class RecordError(RuntimeError):
     pass
 
 
-def available_envs() -> list[str]:
-    """The task names of the registry (`sim_envs.tasks`), [] when sim_envs cannot be imported."""
-    try:
-        import sim_envs
-    except ImportError:
-        return []
-    return sim_envs.task_names()
-
-
-def task_spec(name: str) -> Any:
-    """The registry entry of task `name` (a RecordError listing the available ones otherwise)."""
-    avail = available_envs()
-    if name not in avail:
-        listed = ", ".join(avail) if avail else "none (is sim_envs installed and importable?)"
-        raise RecordError(f"env {name!r} is not available; available envs: {listed}")
-    from sim_envs.tasks import get_task
-
-    return get_task(name)
-
-
 def randomization_level(randomize: str | None) -> str:
     """The name of randomization level `randomize` ("off", "realistic", "bias,latency", ...); a RecordError
     naming the allowed factors for an unknown one."""
     if randomize is None or randomize.strip() in ("", "off"):
-        return "off"  # without importing the sim (a caller's env and expert need no MuJoCo)
-    from sim_envs.randomization import parse
-
+        return "off"
     try:
-        return parse(randomize).name
+        return parse_randomization(randomize).name
     except ValueError as exc:
         raise RecordError(f"--randomize: {exc}") from None
 
@@ -77,9 +60,7 @@ def same_randomization(a: str, b: str) -> bool:
     """Whether two level names perturb alike ("bias,noise" is "noise,bias"; "realistic" is every factor)."""
     if a == b:
         return True
-    from sim_envs.randomization import parse
-
-    return parse(a) == parse(b)
+    return parse_randomization(a) == parse_randomization(b)
 
 
 def make_env(name: str, render: bool = False, randomize: str = "off") -> Any:
@@ -100,18 +81,14 @@ def _env_randomization(env: Any) -> str:
 
 def _task_string(env: Any) -> str:
     try:
-        from sim_envs.tasks import task_of_env
-
         return task_of_env(env).task
-    except (ImportError, KeyError):
+    except KeyError:
         return schema.DEFAULT_TASK
 
 
 def default_expert() -> Callable[..., Any]:
-    import importlib
-
-    fn: Callable[..., Any] = importlib.import_module("sim_envs.experts").run_expert_episode
-    return fn
+    """The task's scripted exploration then its oracle skill (sim_envs.experts.run_expert_episode)."""
+    return run_expert_episode
 
 
 class FrameGrabber:
@@ -267,8 +244,6 @@ def record(
     since_checkpoint = 0
     bar = None
     if progress:
-        from tqdm import tqdm
-
         bar = tqdm(total=episodes, initial=min(kept, episodes), desc=f"record {env_name}", unit="ep")
     saving = False  # True while LeRobot writes an episode: an interruption there leaves it half-written
     try:

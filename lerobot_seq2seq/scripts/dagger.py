@@ -68,6 +68,7 @@ import numpy as np
 from dataset_tools import schema
 from dataset_tools.episode import Episode, episode_problems
 from dataset_tools.writer import write_text_atomic
+from lerobot_seq2seq.harness.tasks import TaskError, task_spec
 
 EXIT_OK, EXIT_ERROR, EXIT_INTERRUPTED = 0, 1, 130
 STATE_FILE: Final = "dagger_state.json"
@@ -396,17 +397,6 @@ def expert_skill_from(env: Any, expert: Any, pre: PreSkill, seed: int) -> tuple[
 # ── the loop ───────────────────────────────────────────────────────────────────────────────────────────
 
 
-def _task_spec(name: str) -> Any:
-    import sim_envs
-
-    try:
-        return sim_envs.get_task(name)
-    except KeyError:
-        raise DaggerError(
-            f"--env {name!r} is not a task, expected one of {', '.join(sim_envs.task_names())}"
-        ) from None
-
-
 def _saved_data_state(root: Path) -> DaggerState | None:
     from dataset_tools.writer import checkpoint_extra
 
@@ -475,7 +465,7 @@ class Dagger:
         from lerobot_seq2seq.scripts.demo import config_for
 
         self.cfg = cfg
-        self.spec = _task_spec(cfg.env)
+        self.spec = task_spec(cfg.env)
         if expert is None:
             expert = oracle_expert(self.spec) if cfg.expert == "oracle" else teleop_expert(cfg.expert)
         self.expert = expert
@@ -791,7 +781,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             expert=args.expert,
         )
         state = run_dagger(cfg)
-    except (DaggerError, FileNotFoundError) as exc:
+    except (DaggerError, TaskError, FileNotFoundError) as exc:
         print(f"seq2seq-dagger: error: {exc}", file=sys.stderr)
         return EXIT_ERROR
     except KeyboardInterrupt:

@@ -31,6 +31,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from lerobot_seq2seq.harness.tasks import TaskError, task_spec
+
 # The training configs ship with the package (package data; the repository's configs/ links here), so that
 # an installed wheel runs the demo too.
 CONFIGS = Path(__file__).resolve().parents[1] / "configs"
@@ -140,15 +142,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-replay", action="store_true", help="skip the rerun recording")
     args = ap.parse_args(argv)
 
-    import sim_envs
     from dataset_tools.record import record
     from lerobot_seq2seq.scripts.eval import EvalConfig, evaluate
 
-    problems = (
-        []
-        if args.env in sim_envs.task_names()
-        else [f"--env {args.env!r} is not a task; expected one of {', '.join(sim_envs.task_names())}"]
-    )
+    problems = []
+    try:
+        spec = task_spec(args.env)
+    except TaskError as exc:
+        problems.append(str(exc))
     for flag, value in (("--episodes", args.episodes), ("--steps", args.steps),
                         ("--eval-episodes", args.eval_episodes), ("--n-envs", args.n_envs),
                         ("--batch-size", args.batch_size)):  # fmt: skip
@@ -159,7 +160,6 @@ def main(argv: list[str] | None = None) -> int:
     if problems:  # every problem at once, before anything is written
         print("seq2seq-demo: error: " + "; ".join(problems), file=sys.stderr)
         return 1
-    spec = sim_envs.get_task(args.env)
     try:
         configs = {"Seq2Seq": args.config or config_for(spec.name)}
         if not args.no_oracle:

@@ -55,6 +55,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from dataset_tools import schema
+from lerobot_seq2seq.harness.tasks import TaskError, recorded_task, task_spec
 from lerobot_seq2seq.scripts.help_format import DefaultsHelpFormatter
 from lerobot_seq2seq.scripts.stats import SuccessRate, json_safe, mean_or_nan
 
@@ -104,16 +105,6 @@ def training_dataset_root(policy_path: str | Path) -> Path | None:
 
         return Path(HF_LEROBOT_HOME) / str(ds["repo_id"])
     return None
-
-
-def recorded_task(root: str | Path) -> str | None:
-    """The task a dataset was recorded on (`env` of its meta/seq2seq_info.json, which seq2seq-dataset record
-    and lerobot-record's conversion write); None when it does not say (e.g. converted real-robot logs)."""
-    info_path = Path(root) / schema.DATASET_SIDECAR
-    if not info_path.is_file():
-        return None
-    env = json.loads(info_path.read_text()).get("env")
-    return str(env) if env else None
 
 
 def check_task(env: str, policy_path: str, dataset_root: str | Path) -> None:
@@ -351,18 +342,6 @@ def _split_info(info: dict[str, Any], n: int) -> list[dict[str, Any]]:
         for i in np.flatnonzero(np.asarray(mask)).tolist():
             out[i] = {k: v[i] for k, v in final.items() if not k.startswith("_")}
     return out
-
-
-def task_spec(env_name: str) -> Any:
-    """The registry entry of `env_name` (EvalError listing the tasks otherwise)."""
-    import sim_envs
-
-    try:
-        return sim_envs.get_task(env_name)
-    except KeyError:
-        raise EvalError(
-            f"--env {env_name!r} is not a task, expected one of: {', '.join(sim_envs.task_names())}"
-        ) from None
 
 
 def make_env_config(env_name: str, randomize: str = "off") -> Any:
@@ -797,7 +776,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         cfg.policy_overrides = parse_overrides(args.policy_set)
         out = evaluate(cfg)
-    except EvalError as exc:
+    except (EvalError, TaskError) as exc:
         print(f"seq2seq-eval: error: {exc}", file=sys.stderr)
         return EXIT_INVALID
     except KeyboardInterrupt:

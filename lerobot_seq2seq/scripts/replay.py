@@ -33,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from dataset_tools import schema
+from lerobot_seq2seq.harness.tasks import task_of_dataset, task_spec
 
 APP_ID = "seq2seq_replay"
 FORCE_ARROW_SCALE = 0.01  # m of arrow per N
@@ -265,30 +266,6 @@ def belief_on_recording(lp: LoadedPolicy, trace: Trace) -> Belief | None:
     )
 
 
-def task_of_dataset(root: str | Path) -> Any:
-    """The sim task a dataset was recorded on (its `env` in meta/seq2seq_info.json, else the task whose
-    language string it carries), or None (e.g. a converted real-robot dataset)."""
-    import json
-
-    import sim_envs
-    from sim_envs.tasks import all_tasks
-
-    info_path = Path(root) / schema.DATASET_SIDECAR
-    if info_path.is_file():
-        env = json.loads(info_path.read_text()).get("env")
-        if env in sim_envs.task_names():
-            return sim_envs.get_task(env)
-    tasks_path = Path(root) / "meta" / "tasks.parquet"
-    if tasks_path.is_file():
-        import pandas as pd
-
-        strings = {str(t) for t in pd.read_parquet(tasks_path).index}
-        for spec in all_tasks():
-            if spec.task in strings:
-                return spec
-    return None
-
-
 class SceneModel:
     """A scratch env of a task, to read its geometry and to place its objects at any pose."""
 
@@ -411,14 +388,10 @@ def trace_from_rollout(
     registry) and record everything it felt and thought."""
     import torch
 
-    import sim_envs
     from sim_envs.robot import ROBOT_PREFIX
     from sim_envs.scene import poses_of
 
-    try:
-        spec = sim_envs.get_task(env)
-    except KeyError as exc:
-        raise ValueError(f"--env {env!r}: {exc.args[0]}") from None
+    spec = task_spec(env)
     kwargs: dict[str, Any] = {"render_mode": "rgb_array"} if render else {}
     if max_steps is not None:
         kwargs["max_episode_steps"] = max_steps

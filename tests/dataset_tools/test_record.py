@@ -17,9 +17,11 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from dataset_tools import cli, schema
 from dataset_tools import record as rec_mod
 from dataset_tools.reader import data_files
-from dataset_tools.record import RecordError, available_envs, make_env, record
+from dataset_tools.record import RecordError, make_env, record
 from dataset_tools.validate import validate
 from dataset_tools.writer import CHECKPOINT_FILE, restore_checkpoint
+from lerobot_seq2seq.harness.tasks import TaskError
+from sim_envs.tasks import task_names
 
 from .conftest import FakeEnv, fake_expert, window_dataset
 
@@ -181,15 +183,13 @@ def test_cli_interrupt_exit_code_and_message(tmp_path, monkeypatch, capsys):
     assert LeRobotDataset("l/x", root=tmp_path / "ds", video_backend="pyav").num_episodes == 4
 
 
-def test_unknown_env_lists_available(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(rec_mod, "available_envs", lambda: ["door_open"])
-    with pytest.raises(
-        RecordError, match=re.escape("env 'snap_on' is not available; available envs: door_open")
-    ):
-        make_env("snap_on")
+def test_unknown_env_lists_available(tmp_path, capsys):
+    expected = f"--env 'nope' is not a task; expected one of {', '.join(task_names())}"
+    with pytest.raises(TaskError, match=re.escape(expected)):
+        make_env("nope")
     rc = cli.main(["record", "--env", "nope", "--episodes", "1", "--root", str(tmp_path / "ds")])
     err = capsys.readouterr().err
-    assert rc == 1 and "env 'nope' is not available; available envs: door_open" in err
+    assert rc == 1 and expected in err
     assert not (tmp_path / "ds").exists()
 
 
@@ -212,7 +212,7 @@ def test_record_with_video(tmp_path):
     assert validate(root).ok
 
 
-@pytest.mark.skipif("door_open" not in available_envs(), reason="sim_envs does not register door_open yet")
+@pytest.mark.skipif("door_open" not in task_names(), reason="sim_envs does not register door_open yet")
 @pytest.mark.slow
 def test_record_real_sim(tmp_path):
     from sim_envs.experts import run_expert_episode
@@ -246,7 +246,7 @@ def _frames(root):
     }
 
 
-@pytest.mark.skipif("door_open" not in available_envs(), reason="sim_envs does not register door_open yet")
+@pytest.mark.skipif("door_open" not in task_names(), reason="sim_envs does not register door_open yet")
 @pytest.mark.slow
 def test_record_under_a_randomization_level(tmp_path):
     """Same seeds under "bias": same hidden states and (scripted) actions, the wrench shifted by a constant

@@ -266,7 +266,7 @@ def test_settings_and_targets_are_checked(tmp_path, reference, capsys):
     assert mine.read_text() == "keep" and not (tmp_path / "out" / dg.LOG_FILE).exists()
     assert not (tmp_path / "data").exists()
     assert dg.main(["--env", "nope", "--root", str(tmp_path / "d"), "--output-dir", str(tmp_path / "o")]) == 1
-    assert "--env 'nope' is not a task, expected one of door_open, snap_on" in capsys.readouterr().err
+    assert "--env 'nope' is not a task; expected one of door_open, snap_on" in capsys.readouterr().err
 
 
 # ── a person as the expert: LeRobot's Teleoperator interface, scripted ──────────────────────────────────

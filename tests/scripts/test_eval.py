@@ -28,6 +28,7 @@ from torch import Tensor
 
 import lerobot_policy_seq2seq  # noqa: F401  registers policies and envs
 from dataset_tools import schema
+from lerobot_seq2seq.harness import tasks
 from lerobot_seq2seq.scripts import eval as ev
 from sim_envs.tasks.registry import get_task
 from tests.scripts.conftest import save_processors
@@ -346,9 +347,9 @@ def test_a_checkpoint_is_refused_for_a_task_it_was_not_trained_on(tmp_path: Path
     with pytest.raises(ev.EvalError, match=msg):
         ev.evaluate(ev.EvalConfig(policy_path=str(ckpt), env="door_open", episodes=2, output_dir=str(out)))
     assert not out.exists()  # refused before anything is loaded or written
-    assert ev.recorded_task(root) == "snap_on"
+    assert tasks.recorded_task(root) == "snap_on"
     (root / schema.DATASET_SIDECAR).write_text(json.dumps({"created_by": "convert"}))
-    assert ev.recorded_task(root) is None  # a dataset that does not say: not checked
+    assert tasks.recorded_task(root) is None  # a dataset that does not say: not checked
 
 
 # ── agreement with lerobot-eval ─────────────────────────────────────────────────────────────────────────

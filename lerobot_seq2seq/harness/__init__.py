@@ -1,0 +1,9 @@
+"""The harness: the library the commands (`lerobot_seq2seq/scripts`), the RL baselines, the experiments and
+the benchmarks share. The commands parse arguments and print; what they run lives here.
+
+- `tasks`: a task name to its registry entry (`sim_envs.tasks`), with the one error for a name that is not
+  a task; the task a recorded dataset is from.
+
+This package imports nothing heavy (no torch, no LeRobot) at import time, so that every command's `--help`
+answers at once; the modules import those where a policy is loaded or trained.
+"""
