@@ -43,6 +43,7 @@ import json
 import shutil
 import subprocess
 import sys
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -50,7 +51,10 @@ import numpy as np
 
 from dataset_tools.subset import subset
 from dataset_tools.writer import write_text_atomic
+from lerobot_seq2seq.baselines.curves import COLUMNS as CURVE_COLUMNS
+from lerobot_seq2seq.baselines.curves import CurvePoint
 from lerobot_seq2seq.scripts.demo import config_for
+from lerobot_seq2seq.scripts.stats import SuccessRate
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -248,12 +252,6 @@ def steps_after(state: dict[str, Any], n: int) -> int:
 
 def write_curves(out: Path, rows: list[dict[str, Any]]) -> list[Path]:
     """`curve_<method>_<variant>.csv` per (method, variant), in the RL curves' format (see the docstring)."""
-    from dataclasses import asdict
-
-    from lerobot_seq2seq.baselines.curves import COLUMNS as CURVE_COLUMNS
-    from lerobot_seq2seq.baselines.curves import CurvePoint
-    from lerobot_seq2seq.scripts.stats import SuccessRate
-
     groups: dict[tuple[str, str], list[dict[str, Any]]] = {}
     for r in rows:
         groups.setdefault((r["method"], r["variant"]), []).append(r)

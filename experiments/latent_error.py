@@ -26,7 +26,8 @@ import torch
 import lerobot_policy_seq2seq  # noqa: F401  registers the policy types and the envs
 import sim_envs
 from dataset_tools import schema
-from lerobot_seq2seq.scripts.eval import LeRobotPolicy, eval_seeds
+from lerobot_seq2seq.harness.checkpoints import LeRobotPolicy
+from lerobot_seq2seq.harness.rollout import eval_seeds
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 

@@ -29,6 +29,12 @@ from typing import Any
 
 import numpy as np
 
+import sim_envs
+from dataset_tools.reader import read_episodes
+from lerobot_seq2seq.harness.checkpoints import LoadedPolicy, load_checkpoint
+from lerobot_seq2seq.selection import final_target_deltas
+from sim_envs.experts.episode import run_expert_episode
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import checkpoints
@@ -62,9 +68,6 @@ class OffsetSkill:
 
 
 def tolerance(task: str, episodes: int) -> list[dict[str, Any]]:
-    import sim_envs
-    from sim_envs.experts.episode import run_expert_episode
-
     spec = sim_envs.get_task(task)
     env = spec.make_env()
     rows = []
@@ -84,9 +87,6 @@ def tolerance(task: str, episodes: int) -> list[dict[str, Any]]:
 
 def slope_yaw(episodes: int) -> dict[str, float]:
     """Snap-on: the rail's yaw from the slope of the probe's track along the lip while in contact."""
-    import sim_envs
-    from sim_envs.experts.episode import run_expert_episode
-
     env = sim_envs.get_task("snap_on").make_env()
     est, true = [], []
     for s in range(episodes):
@@ -114,14 +114,10 @@ def slope_yaw(episodes: int) -> dict[str, float]:
     return out
 
 
-def held_out_plan_errors(loaded: Any, task: str, n: int) -> np.ndarray:
+def held_out_plan_errors(loaded: LoadedPolicy, task: str, n: int) -> np.ndarray:
     """|planned final via-point - the expert's final target| (n, 3): x mm, y mm, yaw deg, on the expert's
     own explorations of the held-out seeds 1,000,000.. (lerobot_seq2seq.selection.final_target_deltas);
-    `loaded`: a scripts.replay.LoadedPolicy."""
-    import sim_envs
-    from lerobot_seq2seq.selection import final_target_deltas
-    from sim_envs.experts.episode import run_expert_episode
-
+    `loaded`: a harness.checkpoints.LoadedPolicy."""
     env = sim_envs.get_task(task).make_env()
     held = [run_expert_episode(env, HELD_OUT + s) for s in range(n)]
     env.close()
@@ -130,12 +126,8 @@ def held_out_plan_errors(loaded: Any, task: str, n: int) -> np.ndarray:
 
 def plan_errors(ckpt: Path, task: str, dataset: Path, n: int) -> dict[str, Any]:
     """Planned final via-point minus the expert's final target, training vs held-out explorations."""
-    from dataset_tools.reader import read_episodes
-    from lerobot_seq2seq.scripts.replay import load_policy
-    from lerobot_seq2seq.selection import final_target_deltas
-
     train_eps = read_episodes(dataset)[:n]
-    train = np.abs(final_target_deltas(load_policy(ckpt), train_eps))[:, [0, 1, 5]] * [
+    train = np.abs(final_target_deltas(load_checkpoint(ckpt), train_eps))[:, [0, 1, 5]] * [
         1000,
         1000,
         180 / np.pi,

@@ -37,8 +37,7 @@ from common import (
 from pose_diagnosis import held_out_plan_errors
 
 from dataset_tools.writer import write_text_atomic
-from lerobot_seq2seq.scripts.eval import LeRobotPolicy
-from lerobot_seq2seq.scripts.replay import load_policy
+from lerobot_seq2seq.harness.checkpoints import LeRobotPolicy, load_checkpoint
 from lerobot_seq2seq.selection import selected_checkpoint
 
 
@@ -77,7 +76,7 @@ def measure(
     folder = out / "precision" / variant.folder
     errors = cached_errors(  # (S, n, 3)
         folder / f"plan_errors_{episodes}.json",
-        lambda: np.stack([held_out_plan_errors(load_policy(c), task, episodes) for c in ckpts]),
+        lambda: np.stack([held_out_plan_errors(load_checkpoint(c), task, episodes) for c in ckpts]),
     )
     rows = {name: row(SeedSummary([rate_of(r) for r in results]), errors)}
     if ensemble:

@@ -27,6 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import SeedSummary, checkpoints, evaluated, randomize_suffix, rate_of
 
+from lerobot_seq2seq.harness.rollout import parse_overrides
 from sim_envs.randomization import FACTORS
 
 CELLS = ("off", *FACTORS, "realistic")
@@ -65,8 +66,6 @@ def main(argv: list[str] | None = None) -> int:
     )  # fmt: skip
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args(argv)
-    from lerobot_seq2seq.scripts.eval import parse_overrides
-
     overrides = parse_overrides(args.policy_set)
     cells = [c for c in args.cells.split(",") if c]
     policies: dict[str, str | Path] = {"expert": "expert", **checkpoints(args.policy)}

@@ -22,6 +22,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+import sim_envs
+from lerobot_seq2seq.harness.evaluation import EvalConfig, evaluate, write_outputs
+from lerobot_seq2seq.harness.rollout import ExpertPolicy
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import (
@@ -39,8 +43,6 @@ from common import (
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    import sim_envs
-
     spec = sim_envs.get_task(args.env)
     out = Path(args.out)
     t0 = time.perf_counter()
@@ -80,8 +82,6 @@ def learned_row(out: Path, variant: Any, n_seeds: int) -> dict[str, Any] | None:
 
 def evaluate_blind(task: str, out: Path, episodes: int) -> dict[str, Any]:
     """The task's skill planned at the nominal pose after the expert's exploration (touch ignored)."""
-    from lerobot_seq2seq.scripts.eval import EvalConfig, ExpertPolicy, evaluate, write_outputs
-
     target = out / "evals" / "blind"
     if (target / "eval_info.json").is_file():
         result: dict[str, Any] = json.loads((target / "eval_info.json").read_text())

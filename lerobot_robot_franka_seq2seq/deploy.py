@@ -27,8 +27,6 @@ from typing import Any, Protocol
 import draccus
 import numpy as np
 import torch
-from lerobot.configs.policies import PreTrainedConfig
-from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 from lerobot.processor import policy_output_to_transition, transition_to_policy_action
 
 from dataset_tools import schema
@@ -40,6 +38,7 @@ from lerobot_robot_franka_seq2seq.franka_seq2seq import (
     RobotStoppedError,
 )
 from lerobot_robot_franka_seq2seq.safety import SafetyLimitError
+from lerobot_seq2seq.harness.checkpoints import CheckpointError, load_checkpoint
 from lerobot_seq2seq.scripts.stats import SuccessRate, json_safe, mean_or_nan
 
 logger = logging.getLogger(__name__)
@@ -73,25 +72,16 @@ class DeployedEpisode:
     stop_reason: str  # "plan done", "time limit", or the safety stop's message
 
 
-class LoadedPolicy:
-    """A LeRobot checkpoint and its processors, fed {observation.state (1, 18), task} as seq2seq-eval does."""
+class DeployedPolicy:
+    """A LeRobot checkpoint and its processors (harness.checkpoints.load_checkpoint), fed
+    {observation.state (1, 18), task} as seq2seq-eval does."""
 
     def __init__(self, path: str | Path, task: str, device: str = "cpu") -> None:
-        path = Path(path)
-        if not (path / "config.json").is_file():
-            raise FileNotFoundError(
-                f"--policy_path {path} has no config.json, expected a LeRobot checkpoint folder "
-                "(.../checkpoints/<step>/pretrained_model)"
-            )
-        cfg = PreTrainedConfig.from_pretrained(str(path))
-        cfg.device = device
-        self.policy = get_policy_class(cfg.type).from_pretrained(str(path), config=cfg)
-        self.policy.eval()
-        self.pre, self.post = make_pre_post_processors(
-            policy_cfg=cfg,
-            pretrained_path=str(path),
-            preprocessor_overrides={"device_processor": {"device": device}},
-        )
+        try:
+            loaded = load_checkpoint(path, device)
+        except CheckpointError as exc:
+            raise FileNotFoundError(f"--policy_path: {exc}") from None
+        self.policy, self.pre, self.post = loaded.policy, loaded.pre, loaded.post
         self.task = task
 
     def reset(self) -> None:
@@ -113,7 +103,7 @@ class LoadedPolicy:
 
 def run_episode(
     robot: FrankaSeq2Seq,
-    policy: LoadedPolicy,
+    policy: DeployedPolicy,
     episode_index: int,
     max_steps: int,
     settle_steps: int,
@@ -202,7 +192,7 @@ def deploy(
     cfg: DeployConfig, robot: FrankaSeq2Seq | None = None, judge: Judge = keyboard_judge, pace: bool = True
 ) -> dict[str, Any]:
     """Run cfg.episodes episodes and write deploy_info.json; the robot is connected here unless given."""
-    policy = LoadedPolicy(cfg.policy_path, cfg.task, cfg.device)
+    policy = DeployedPolicy(cfg.policy_path, cfg.task, cfg.device)
     own = robot is None
     robot = robot or FrankaSeq2Seq(cfg.robot)
     if not robot.is_connected:

@@ -35,8 +35,8 @@ import torch
 from dataset_tools import schema
 from dataset_tools.reader import load_info, read_episodes
 from dataset_tools.writer import write_text_atomic
+from lerobot_seq2seq.harness.checkpoints import LoadedPolicy, load_checkpoint
 from lerobot_seq2seq.model_card import record_selection
-from lerobot_seq2seq.scripts.replay import load_policy
 
 # (m, rad): the snap-on's measured tolerance of its skill (docs/results.md: +-3 mm in x, +-2-3 mm in y,
 # about 1 degree of yaw); a task that tolerates more can say so (`--tolerance`).
@@ -105,10 +105,10 @@ class Demonstration(Protocol):
     phases: np.ndarray  # (T,) 0 exploration, then 1 skill
 
 
-def final_target_deltas(loaded: Any, episodes: Sequence[Demonstration]) -> np.ndarray:
+def final_target_deltas(loaded: LoadedPolicy, episodes: Sequence[Demonstration]) -> np.ndarray:
     """(N, 6) planned final via-point minus each demonstration's final target (m, rad; the frame of the
     via-points: relative to the episode start), the plan made from the demonstration's own exploration.
-    `loaded`: a `scripts.replay.LoadedPolicy` of a seq2seq checkpoint."""
+    `loaded`: a seq2seq checkpoint (harness.checkpoints.load_checkpoint)."""
     out = np.zeros((len(episodes), schema.ACTION_DIM))
     for i, ep in enumerate(episodes):
         n_e = int(np.count_nonzero(np.asarray(ep.phases).reshape(-1) == schema.PHASE_EXPLORATION))
@@ -191,7 +191,7 @@ def select_checkpoint(
     episodes = read_episodes(root, held)
     candidates = []
     for step, ckpt in run_checkpoints(run):
-        loaded = load_policy(ckpt, device=device)
+        loaded = load_checkpoint(ckpt, device=device)
         if loaded.policy.name != "seq2seq":
             raise ValueError(f"{ckpt} is a {loaded.policy.name!r} policy: selection plans with seq2seq only")
         err = final_target_errors(loaded, episodes, planar)

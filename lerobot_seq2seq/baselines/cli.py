@@ -22,8 +22,12 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from dataset_tools.record import record
 from lerobot_seq2seq.baselines.config import METHODS, RLConfig
+from lerobot_seq2seq.baselines.curves import plot_curves
+from lerobot_seq2seq.harness.evaluation import EvalConfig, evaluate
 from lerobot_seq2seq.scripts.help_format import DefaultsHelpFormatter
+from sim_envs.experts.episode import run_expert_episode
 
 EXIT_OK, EXIT_INVALID = 0, 1
 _SKIP = {"extra", "method"}
@@ -124,9 +128,8 @@ def record_with_agent(
 ) -> Path:
     """Record `episodes` episodes with dataset_tools.record: the task's exploration expert, then the agent as
     the skill expert (failed episodes skipped unless `keep_failed`)."""
-    from dataset_tools.record import record
+    # torch (seconds): after parsing, so that --help stays fast
     from lerobot_seq2seq.baselines.policy import RLSkillExpert, load_agent
-    from sim_envs.experts.episode import run_expert_episode
 
     agent = load_agent(checkpoint)
     if not agent.oracle or agent.cfg.start_mode != "explored":
@@ -148,17 +151,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         if args.command == "train":
-            from lerobot_seq2seq.baselines.train import train
+            from lerobot_seq2seq.baselines.train import train  # torch (seconds): not for --help
 
             print(json.dumps(train(_config(args)), indent=2))
         elif args.command == "resume":
-            from lerobot_seq2seq.baselines.train import resume_config, train
+            from lerobot_seq2seq.baselines.train import resume_config, train  # torch: not for --help
 
             cfg = resume_config(args.output_dir, args.total_steps)
             print(json.dumps(train(cfg, resume=True), indent=2))
         elif args.command == "evaluate":
-            from lerobot_seq2seq.baselines.policy import load_agent
-            from lerobot_seq2seq.scripts.eval import EvalConfig, evaluate
+            from lerobot_seq2seq.baselines.policy import load_agent  # torch (seconds): not for --help
 
             task = load_agent(args.checkpoint).cfg.task
             out = evaluate(
@@ -179,8 +181,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
             print(f"wrote {root}")
         else:
-            from lerobot_seq2seq.baselines.curves import plot_curves
-
             pairs = []
             for item in args.curve:
                 label, sep, path = item.partition("=")

@@ -1,7 +1,7 @@
 """RL checkpoints: one folder per agent, marked by `rl_agent.json`, loaded by one call (`load_agent`) and
-driven by the evaluation harness like every other policy (`RLPolicy` is a `scripts.eval.BatchPolicy`;
-`seq2seq-eval --policy.path <folder>` builds it when the marker is there), or by the recorder as a skill
-expert (`RLSkillExpert`, the `sim_envs.experts.Expert` protocol).
+driven by the evaluation harness like every other policy (`RLPolicy` is a `harness.rollout.BatchPolicy`;
+`harness.checkpoints.load_policy`, and so `seq2seq-eval --policy.path <folder>`, builds it when the marker
+is there), or by the recorder as a skill expert (`RLSkillExpert`, the `sim_envs.experts.Expert` protocol).
 
 Folder: rl_agent.json (format, method, task, the run's RLConfig, steps) + the weights: agent.safetensors
 (the recurrent agents, hand-written) or sb3_sac.zip (SAC-MDP, stable-baselines3).
@@ -19,34 +19,26 @@ from typing import Any, Final
 
 import numpy as np
 import torch
+from safetensors.torch import load_file, save_file
 
+import sim_envs
 from lerobot_seq2seq.baselines.config import RLConfig
 from lerobot_seq2seq.baselines.features import agent_features, feature_dim, to_env_action
+from lerobot_seq2seq.baselines.recurrent import build_actor
+from lerobot_seq2seq.baselines.sac_mdp import SB3SacAgent, load_sb3  # stable-baselines3: imported in there
+from lerobot_seq2seq.harness.checkpoints import RL_MARKER, CheckpointError, is_rl_checkpoint
 
-MARKER: Final = "rl_agent.json"
 FORMAT: Final = "seq2seq-rl"
 WEIGHTS: Final = "agent.safetensors"
 VERSION: Final = 1
 
 
-class CheckpointError(ValueError):
-    """A folder that is not an RL checkpoint, or one made for something else."""
-
-
-def is_rl_checkpoint(path: str | Path) -> bool:
-    return (Path(path) / MARKER).is_file()
-
-
 def save_checkpoint(folder: str | Path, cfg: RLConfig, agent: Any, steps: int, extra: dict[str, Any]) -> Path:
     """Write the agent's weights and the marker into `folder` (replaced whole: weights first, marker
     last, so a folder with a marker always has its weights)."""
-    from safetensors.torch import save_file
-
-    from lerobot_seq2seq.baselines.sac_mdp import SB3SacAgent
-
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / MARKER).unlink(missing_ok=True)
+    (folder / RL_MARKER).unlink(missing_ok=True)
     if isinstance(agent, SB3SacAgent):
         agent.save(folder)
         library = "stable-baselines3"
@@ -65,7 +57,7 @@ def save_checkpoint(folder: str | Path, cfg: RLConfig, agent: Any, steps: int, e
         "config": asdict(cfg),
         **extra,
     }
-    (folder / MARKER).write_text(json.dumps(meta, indent=2))
+    (folder / RL_MARKER).write_text(json.dumps(meta, indent=2))
     return folder
 
 
@@ -94,18 +86,16 @@ def load_agent(path: str | Path) -> LoadedAgent:
     folder = Path(path)
     if not is_rl_checkpoint(folder):
         raise CheckpointError(
-            f"{folder} has no {MARKER}, expected an RL checkpoint folder written by seq2seq-rl"
+            f"{folder} has no {RL_MARKER}, expected an RL checkpoint folder written by seq2seq-rl"
         )
-    meta = json.loads((folder / MARKER).read_text())
+    meta = json.loads((folder / RL_MARKER).read_text())
     if meta.get("format") != FORMAT or int(meta.get("version", -1)) > VERSION:
         raise CheckpointError(
-            f"{folder / MARKER}: format {meta.get('format')!r} version {meta.get('version')!r}, expected "
+            f"{folder / RL_MARKER}: format {meta.get('format')!r} version {meta.get('version')!r}, expected "
             f"{FORMAT!r} version <= {VERSION}: was it written by a newer seq2seq-rl?"
         )
     cfg = RLConfig(**meta["config"])
     if not cfg.spec.recurrent:
-        from lerobot_seq2seq.baselines.sac_mdp import load_sb3
-
         model = load_sb3(folder)
 
         def mlp_step(x: np.ndarray, memory: Any) -> tuple[np.ndarray, Any]:
@@ -113,10 +103,6 @@ def load_agent(path: str | Path) -> LoadedAgent:
             return np.asarray(action, dtype=np.float32), memory
 
         return LoadedAgent(cfg, meta, mlp_step, lambda n: None, lambda m, i: None)
-
-    from safetensors.torch import load_file
-
-    from lerobot_seq2seq.baselines.recurrent import build_actor
 
     actor = build_actor(cfg, feature_dim(cfg.spec.oracle))
     weights = load_file(str(folder / WEIGHTS))
@@ -142,8 +128,6 @@ class RLPolicy:
     the agent from a zero memory; start "home": the agent from the first step."""
 
     def __init__(self, agent: LoadedAgent, task: str | None = None) -> None:
-        import sim_envs
-
         self.agent = agent
         self.task = sim_envs.get_task(task or agent.cfg.task)
         if self.task.name != agent.cfg.task:
@@ -183,18 +167,11 @@ class RLPolicy:
         return out
 
 
-def load_policy(path: str | Path, task: str | None = None) -> RLPolicy:
-    """The checkpoint in `path` as the harness's BatchPolicy on `task` (default: its own)."""
-    return RLPolicy(load_agent(path), task)
-
-
 class RLSkillExpert:
     """The agent as a skill `Expert` (sim_envs.experts.base): reset at the start of the skill phase, then
     one agent action per step, `max_steps` of them at most (the recorder stops earlier at success)."""
 
     def __init__(self, agent: LoadedAgent, max_steps: int = 70) -> None:
-        import sim_envs
-
         self.agent, self.max_steps = agent, max_steps
         self.task = sim_envs.get_task(agent.cfg.task)
         self._t = max_steps

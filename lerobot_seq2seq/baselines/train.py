@@ -1,6 +1,6 @@
 """One training run of an RL baseline: learn, evaluate every `eval_every` steps on held-out seeds through
-the evaluation harness (scripts/eval.py, the same episodes and success as every other row), keep the last
-checkpoint, and end with the Table I evaluation (`final_episodes` on other held-out seeds).
+the evaluation harness (harness/evaluation.py, the same episodes and success as every other row), keep the
+last checkpoint, and end with the Table I evaluation (`final_episodes` on other held-out seeds).
 
 Run folder (`RLConfig.output_dir`): run.json (the config), curve.csv (curves.CurvePoint rows), log.jsonl
 (one line per evaluation: steps, wall time, updates, last losses, success), checkpoint/ (the last one,
@@ -25,8 +25,13 @@ import torch
 
 from lerobot_seq2seq.baselines.config import RLConfig
 from lerobot_seq2seq.baselines.curves import CurvePoint, append_point
+from lerobot_seq2seq.baselines.demos import expert_demos
+from lerobot_seq2seq.baselines.envs import make_train_env
 from lerobot_seq2seq.baselines.policy import RLPolicy, load_agent, save_checkpoint
+from lerobot_seq2seq.baselines.recurrent import RecurrentAgent
 from lerobot_seq2seq.baselines.resume import RESUME_DIR, check_resumable, load_resume, save_resume
+from lerobot_seq2seq.baselines.sac_mdp import SB3SacAgent
+from lerobot_seq2seq.harness.evaluation import EvalConfig, evaluate
 
 logger = logging.getLogger(__name__)
 
@@ -34,13 +39,7 @@ logger = logging.getLogger(__name__)
 def build_agent(cfg: RLConfig) -> Any:
     """The method's agent, with its envs (and demonstrations)."""
     if not cfg.spec.recurrent:
-        from lerobot_seq2seq.baselines.sac_mdp import SB3SacAgent
-
         return SB3SacAgent(cfg)
-    from lerobot_seq2seq.baselines.demos import expert_demos
-    from lerobot_seq2seq.baselines.envs import make_train_env
-    from lerobot_seq2seq.baselines.recurrent import RecurrentAgent
-
     envs = [make_train_env(cfg.task, False, cfg.start_mode, cfg.reward_type) for _ in range(cfg.n_envs)]
     demos = expert_demos(cfg.task, cfg.demos, cfg.demo_seed, cfg.reward_type) if cfg.spec.uses_demos else None
     return RecurrentAgent(cfg, envs, demos)
@@ -50,8 +49,6 @@ def evaluate_checkpoint(
     folder: Path, cfg: RLConfig, episodes: int, seed: int, output_dir: Path | None
 ) -> Any:
     """The harness's evaluation of the checkpoint in `folder` (loaded back from disk)."""
-    from lerobot_seq2seq.scripts.eval import EvalConfig, evaluate
-
     ecfg = EvalConfig(
         policy_path=str(folder),
         env=cfg.task,

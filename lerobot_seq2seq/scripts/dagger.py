@@ -67,8 +67,13 @@ import numpy as np
 
 from dataset_tools import schema
 from dataset_tools.episode import Episode, episode_problems
-from dataset_tools.writer import write_text_atomic
+from dataset_tools.errors import raise_if
+from dataset_tools.writer import EpisodeWriter, checkpoint_extra, restore_checkpoint, write_text_atomic
+from lerobot_seq2seq.harness.checkpoints import LeRobotPolicy
 from lerobot_seq2seq.harness.tasks import TaskError, task_spec
+from lerobot_seq2seq.scripts.demo import config_for, train
+from lerobot_seq2seq.teleop_expert import TeleopExpert, make_teleop
+from sim_envs.experts import run_expert_episode
 
 EXIT_OK, EXIT_ERROR, EXIT_INTERRUPTED = 0, 1, 130
 STATE_FILE: Final = "dagger_state.json"
@@ -224,8 +229,6 @@ def oracle_expert(spec: Any) -> ExpertPlugin:
 
 def teleop_expert(kind: str) -> ExpertPlugin:
     """A person through LeRobot's `kind` teleoperator for both phases (lerobot_seq2seq/teleop_expert.py)."""
-    from lerobot_seq2seq.teleop_expert import TeleopExpert, make_teleop
-
     try:
         teleop = make_teleop(kind)
     except RuntimeError as exc:
@@ -253,8 +256,8 @@ class Seq2SeqLearner:
     `planned_lengths` (set when it plans, after its exploration) tell the phase of each action."""
 
     def __init__(self, path: str | Path, env_name: str, device: str = "cpu") -> None:
+        # the model's module imports torch and LeRobot (seconds): once a policy is loaded, not for --help
         from lerobot_seq2seq.modeling_seq2seq import Seq2SeqPolicy
-        from lerobot_seq2seq.scripts.eval import LeRobotPolicy
 
         self._lp = LeRobotPolicy(path, env_name, device)
         if not isinstance(self._lp.policy, Seq2SeqPolicy):
@@ -297,8 +300,6 @@ class LeRobotTrainer:
     quiet: bool = False
 
     def __call__(self, output_dir: Path, steps: int, init: Path | None, seed: int) -> Path:
-        from lerobot_seq2seq.scripts.demo import train
-
         args = [*self.extra, f"--seed={seed}", f"--policy.bank_seed={seed}"]
         if init is not None:
             args.insert(0, f"--policy.path={init}")
@@ -398,8 +399,6 @@ def expert_skill_from(env: Any, expert: Any, pre: PreSkill, seed: int) -> tuple[
 
 
 def _saved_data_state(root: Path) -> DaggerState | None:
-    from dataset_tools.writer import checkpoint_extra
-
     saved = checkpoint_extra(root).get(CHECKPOINT_KEY) if (root / "meta" / "info.json").is_file() else None
     return None if saved is None else DaggerState.from_dict(saved)
 
@@ -461,9 +460,6 @@ class Dagger:
         make_learner: Callable[[Path], Learner] | None = None,
         expert: ExpertPlugin | None = None,
     ) -> None:
-        from dataset_tools.writer import EpisodeWriter
-        from lerobot_seq2seq.scripts.demo import config_for
-
         self.cfg = cfg
         self.spec = task_spec(cfg.env)
         if expert is None:
@@ -505,8 +501,6 @@ class Dagger:
     def _commit(self, episodes: Sequence[Episode]) -> None:
         """Append `episodes` and checkpoint the dataset with the state in one step, then the state file and
         the log; validate the dataset (unless --no-validate)."""
-        from dataset_tools.writer import restore_checkpoint
-
         try:
             for ep in episodes:
                 self.writer.add(ep)
@@ -517,8 +511,7 @@ class Dagger:
         self.writer.checkpoint(self._dataset_info(), extra={CHECKPOINT_KEY: asdict(self.state)})
         self._save_state_file()
         if self.cfg.validate and self.state.demos:
-            from dataset_tools.errors import raise_if
-            from dataset_tools.validate import validate
+            from dataset_tools.validate import validate  # pandas (~0.5 s): not for --help
 
             raise_if(validate(self.cfg.root).problems, f"the DAgger dataset {self.cfg.root} is not valid")
 
@@ -544,8 +537,6 @@ class Dagger:
 
     def collect_initial(self, env: Any) -> None:
         """The first expert demonstrations (exploration + skill), saved in one checkpoint."""
-        from sim_envs.experts import run_expert_episode
-
         s, cfg = self.state, self.cfg
         episodes: list[Episode] = []
         while s.demos + len(episodes) < cfg.initial_explorations:

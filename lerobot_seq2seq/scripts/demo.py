@@ -31,7 +31,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+from dataset_tools.record import record
+from lerobot_seq2seq.harness.checkpoints import load_checkpoint
+from lerobot_seq2seq.harness.evaluation import EvalConfig, evaluate
 from lerobot_seq2seq.harness.tasks import TaskError, task_spec
+from lerobot_seq2seq.scripts.replay import Output, send, trace_from_rollout
 
 # The training configs ship with the package (package data; the repository's configs/ links here), so that
 # an installed wheel runs the demo too.
@@ -45,10 +49,6 @@ def config_for(env: str, variant: str = "seq2seq") -> Path:
         have = ", ".join(sorted(p.stem for p in CONFIGS.glob("*.json")))
         raise FileNotFoundError(f"no training config {path} for task {env!r} (configs there: {have})")
     return path
-
-
-def _stage(n: int, total: int, text: str) -> None:
-    print(f"\n[{n}/{total}] {text}", flush=True)
 
 
 def _lerobot_train() -> str:
@@ -122,6 +122,10 @@ def _follow(log: Path, proc: subprocess.Popen) -> None:
         time.sleep(2.0)
 
 
+def _stage(n: int, total: int, text: str) -> None:
+    print(f"\n[{n}/{total}] {text}", flush=True)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--env", default="door_open", help="simulated task of the registry (door_open, snap_on)")
@@ -141,9 +145,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--overwrite", action="store_true", help="replace an earlier demo's outputs")
     ap.add_argument("--no-replay", action="store_true", help="skip the rerun recording")
     args = ap.parse_args(argv)
-
-    from dataset_tools.record import record
-    from lerobot_seq2seq.scripts.eval import EvalConfig, evaluate
 
     problems = []
     try:
@@ -222,11 +223,9 @@ def main(argv: list[str] | None = None) -> int:
         _stage(stage, n_stages, "rerun recording skipped (--no-replay)")
     else:
         _stage(stage, n_stages, f"saving a rerun recording of held-out episode 0 ({replayed}) -> {rrd}")
-        from lerobot_seq2seq.scripts.replay import Output, load_policy, send, trace_from_rollout
-
         first_seed = int(results[replayed]["episodes"][0]["seed"])
         try:
-            trace = trace_from_rollout(load_policy(ckpts[replayed]), spec.name, first_seed)
+            trace = trace_from_rollout(load_checkpoint(ckpts[replayed]), spec.name, first_seed)
             send(trace, Output(save=str(rrd)))
             latent = trace.latent_status
             print(f"    {latent}")

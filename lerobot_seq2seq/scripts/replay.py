@@ -26,14 +26,19 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import mujoco
 import numpy as np
 
 from dataset_tools import schema
+from lerobot_seq2seq.harness.checkpoints import LoadedPolicy, load_checkpoint
 from lerobot_seq2seq.harness.tasks import task_of_dataset, task_spec
+from sim_envs.robot import ROBOT_PREFIX, rotvec_to_mat
+from sim_envs.scene import poses_of, shapes_of, subtree, tool_poses_from_tcp
 
 APP_ID = "seq2seq_replay"
 FORCE_ARROW_SCALE = 0.01  # m of arrow per N
@@ -162,70 +167,9 @@ def latent_status(trace: Trace) -> str:
 # ── Sources ──────────────────────────────────────────────────────────────────────────────────────────────
 
 
-@dataclass
-class LoadedPolicy:
-    policy: Any
-    pre: Any
-    post: Any
-    hidden_stats: tuple[np.ndarray, np.ndarray] | None  # mean (3,), std + eps (3,) of e
-
-    @property
-    def oracle(self) -> bool:
-        cfg = self.policy.config
-        return float(getattr(cfg, "oracle_weight", 0.0)) > 0
-
-    def unstandardise(self, z: np.ndarray) -> np.ndarray | None:
-        """Beliefs (..., Z) -> the pose estimate (x m, y m, yaw rad) (..., 3): z itself (Z = 3) or the oracle
-        head of a wider belief (Seq2Seq.estimate), un-standardised; None without statistics."""
-        model = getattr(self.policy, "model", None)
-        if model is not None and z.shape[-1] != schema.HIDDEN_DIM and hasattr(model, "estimate"):
-            import torch  # as the module's other torch users: --help stays fast
-
-            with torch.no_grad():
-                device = next(model.parameters()).device
-                z = model.estimate(torch.as_tensor(z, dtype=torch.float32, device=device)).cpu().numpy()
-        if self.hidden_stats is None or z.shape[-1] != schema.HIDDEN_DIM:
-            return None
-        mean, scale = self.hidden_stats
-        return z * scale + mean
-
-
-def load_policy(path: str | Path, device: str = "cpu") -> LoadedPolicy:
-    """Load a saved policy and its processors the LeRobot way (policy type registered by our plugin)."""
-    from lerobot.configs.policies import PreTrainedConfig
-    from lerobot.policies.factory import get_policy_class, make_pre_post_processors
-    from lerobot.processor.normalize_processor import NormalizerProcessorStep
-
-    import lerobot_policy_seq2seq  # noqa: F401  registers the policy types and the envs
-
-    path = str(path)
-    if not (Path(path) / "config.json").is_file():
-        raise FileNotFoundError(
-            f"--policy.path={path} has no config.json: expected a saved policy folder "
-            "(e.g. outputs/train/<run>/checkpoints/last/pretrained_model)"
-        )
-    cfg = PreTrainedConfig.from_pretrained(path)
-    cfg.device = device
-    policy = get_policy_class(cfg.type).from_pretrained(path, config=cfg)
-    policy.eval()
-    pre, post = make_pre_post_processors(
-        policy_cfg=cfg,
-        pretrained_path=path,
-        preprocessor_overrides={"device_processor": {"device": device}},
-    )
-    stats = None
-    for step in pre.steps:
-        if isinstance(step, NormalizerProcessorStep) and schema.HIDDEN_STATE in (step.stats or {}):
-            s = step.stats[schema.HIDDEN_STATE]
-            mean = np.asarray(s["mean"], dtype=np.float64).reshape(-1)
-            scale = np.asarray(s["std"], dtype=np.float64).reshape(-1) + float(step.eps)
-            stats = (mean, scale)
-    return LoadedPolicy(policy, pre, post, stats)
-
-
 def _standardised_states(lp: LoadedPolicy, states: np.ndarray) -> Any:
     """(N, 18) raw -> (N, 18) standardised tensor, through the policy's own preprocessor."""
-    import torch
+    import torch  # seconds to import: after parsing, once a policy is loaded (--help stays fast)
 
     out = lp.pre({schema.OBS_STATE: torch.as_tensor(states, dtype=torch.float32)})
     return out[schema.OBS_STATE]
@@ -233,7 +177,7 @@ def _standardised_states(lp: LoadedPolicy, states: np.ndarray) -> Any:
 
 def belief_on_recording(lp: LoadedPolicy, trace: Trace) -> Belief | None:
     """The policy's online belief and plan on a recorded exploration (the recorded actions, not its bank)."""
-    import torch
+    import torch  # seconds to import: after parsing, once a policy is loaded (--help stays fast)
 
     policy = lp.policy
     if not hasattr(policy, "model") or not hasattr(policy.model, "encode"):
@@ -270,9 +214,6 @@ class SceneModel:
     """A scratch env of a task, to read its geometry and to place its objects at any pose."""
 
     def __init__(self, spec: Any) -> None:
-        from sim_envs.robot import ROBOT_PREFIX
-        from sim_envs.scene import shapes_of, subtree
-
         self.spec = spec
         self.env: Any = spec.make_env().unwrapped
         self.env.reset(seed=0)
@@ -285,16 +226,11 @@ class SceneModel:
 
     def object_poses(self, hidden: np.ndarray) -> np.ndarray:
         """(n, 7) scene body poses with the objects at `hidden`, articulations at rest."""
-        from sim_envs.scene import poses_of
-
         self.env.place_objects(hidden)
         return poses_of(self.env.model, self.env.data, self.bodies)
 
     def tool_poses(self, states: np.ndarray) -> np.ndarray:
         """(T, m, 7) tool poses from the EE poses of (T, 18) states (position + rotation vector wrt R_ref)."""
-        from sim_envs.robot import rotvec_to_mat
-        from sim_envs.scene import tool_poses_from_tcp
-
         m, R_ref = self.env.model, self.env.R_ref
         return np.stack(
             [
@@ -326,7 +262,7 @@ class SceneModel:
 
 def trace_from_dataset(root: str | Path, episode: int, policy: LoadedPolicy | None = None) -> Trace:
     """A recorded episode; with `policy`, its belief and plan on the recorded exploration."""
-    from dataset_tools.reader import load_info, read_episodes
+    from dataset_tools.reader import load_info, read_episodes  # pandas (~0.5 s): not for --help
 
     info = load_info(root)
     n = int(info.get("total_episodes", 0))
@@ -358,8 +294,6 @@ def contacts_world(model: Any, data: Any, robot_root: int) -> tuple[np.ndarray, 
     """Contact points (K, 3) and the contact forces on the robot (K, 3) N, world frame.
 
     `robot_root` is the MuJoCo root body id of the robot (`model.body_rootid` of any of its bodies)."""
-    import mujoco
-
     points, forces = [], []
     f6 = np.zeros(6)
     for i in range(int(data.ncon)):
@@ -386,10 +320,7 @@ def trace_from_rollout(
 ) -> Trace:
     """Roll the policy out in a task's sim env (obs_type="state", `env`: a task name or gym id of the
     registry) and record everything it felt and thought."""
-    import torch
-
-    from sim_envs.robot import ROBOT_PREFIX
-    from sim_envs.scene import poses_of
+    import torch  # seconds to import: after parsing, once a policy is loaded (--help stays fast)
 
     spec = task_spec(env)
     kwargs: dict[str, Any] = {"render_mode": "rgb_array"} if render else {}
@@ -585,8 +516,6 @@ def _pose(rr: Any, pose: np.ndarray) -> Any:
 
 def _shape_archetype(rr: Any, shape: Any, color: tuple[int, int, int] | None, wire: bool) -> Any:
     """One geom (sim_envs.scene.Shape, in its body's frame) as a rerun archetype."""
-    import mujoco
-
     rgba = [int(255 * c) for c in shape.rgba] if color is None else [*color, 255]
     mode = rr.components.FillMode.MajorWireframe if wire else rr.components.FillMode.Solid
     quat = rr.Quaternion(xyzw=_xyzw(shape.quat))
@@ -845,7 +774,7 @@ def default_save_path(args: argparse.Namespace) -> Path:
 def replay(args: argparse.Namespace) -> Trace:
     """Build the trace the arguments describe and send it; returns the trace."""
     import_rerun()  # fail early, before loading a policy or running a sim
-    lp = load_policy(args.policy_path, args.policy_device) if args.policy_path is not None else None
+    lp = load_checkpoint(args.policy_path, args.policy_device) if args.policy_path is not None else None
     if args.root is not None:
         trace = trace_from_dataset(args.root, args.episode, lp)
     else:
@@ -871,8 +800,6 @@ def main(argv: list[str] | None = None) -> int:
         print(f"saved {args.save}")
     if args.serve:
         try:
-            import time
-
             while True:
                 time.sleep(1.0)
         except KeyboardInterrupt:

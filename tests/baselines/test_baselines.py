@@ -20,6 +20,7 @@ from lerobot_seq2seq.baselines.policy import RLPolicy, load_agent
 from lerobot_seq2seq.baselines.replay import EpisodeReplay, concat
 from lerobot_seq2seq.baselines.sac_mdp import train_frequency
 from lerobot_seq2seq.baselines.train import build_agent, train
+from lerobot_seq2seq.harness import evaluation
 from lerobot_seq2seq.scripts import eval as ev
 
 TINY = dict(
@@ -118,8 +119,8 @@ def test_seq2seq_eval_runs_an_rl_checkpoint(runs: dict[str, Path], method: str, 
     out = json.loads((tmp_path / "eval_info.json").read_text())
     assert out["config"]["policy"].startswith(METHODS[method].label)
     # the same episodes as the run's final evaluation at the same seeds
-    direct = ev.evaluate(
-        ev.EvalConfig(policy_path=str(ckpt), episodes=2, n_envs=2, seed=10_000, progress=False),
+    direct = evaluation.evaluate(
+        evaluation.EvalConfig(policy_path=str(ckpt), episodes=2, n_envs=2, seed=10_000, progress=False),
     )
     final = json.loads((runs[method] / "final_eval" / "eval_info.json").read_text())
     assert [e["steps"] for e in direct["episodes"]] == [e["steps"] for e in final["episodes"]]

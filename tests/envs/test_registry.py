@@ -54,8 +54,8 @@ def test_toy_task_goes_through_record_eval_and_replay(toy: TaskSpec, tmp_path: P
     from dataset_tools.reader import read_episodes
     from dataset_tools.record import record
     from dataset_tools.validate import validate
+    from lerobot_seq2seq.harness.evaluation import EvalConfig, evaluate
     from lerobot_seq2seq.scripts import replay
-    from lerobot_seq2seq.scripts.eval import EvalConfig, evaluate
 
     # LeRobot's EnvConfig, generated from the spec (lerobot-eval --env.type=toy_press)
     cfg = EnvConfig.get_choice_class("toy_press")()

@@ -23,8 +23,10 @@ from dataset_tools.record import record
 from lerobot_seq2seq import Seq2SeqConfig
 from lerobot_seq2seq import model_card as mc
 from lerobot_seq2seq.configuration_bc_lstm import BCLSTMConfig
+from lerobot_seq2seq.harness import evaluation, rollout
 from lerobot_seq2seq.modeling_seq2seq import Seq2SeqPolicy
 from lerobot_seq2seq.scripts import eval as ev
+from lerobot_seq2seq.scripts.stats import SuccessRate
 from tests.policy.conftest import build
 
 REPO = Path(__file__).resolve().parents[2]
@@ -66,7 +68,7 @@ def _eval_out(
     successes: int, n: int = 10, randomize: str = "off", zero_wrench: bool = False
 ) -> dict[str, Any]:
     """The parts of seq2seq-eval's output the card reads."""
-    sr = ev.SuccessRate.of(successes, n)
+    sr = SuccessRate.of(successes, n)
     return {
         "config": {"env": "door_open", "seed": 0, "randomize": randomize, "zero_wrench": zero_wrench,
                    "hidden_state": None},
@@ -153,7 +155,9 @@ def test_an_evaluation_adds_its_success_line_and_a_re_evaluation_replaces_it(che
     (ckpt / "train_config.json").write_text(
         json.dumps({**TRAIN_CONFIG, "dataset": {**TRAIN_CONFIG["dataset"], "root": str(door_root)}})
     )
-    out = ev.evaluate(ev.EvalConfig(policy_path=str(ckpt), episodes=2, seed=0, n_envs=2, progress=False))
+    out = evaluation.evaluate(
+        evaluation.EvalConfig(policy_path=str(ckpt), episodes=2, seed=0, n_envs=2, progress=False)
+    )
     assert out["model_card"] == str(ckpt / "README.md")
     text = (ckpt / "README.md").read_text()
     [row] = _rows(text)
@@ -207,7 +211,7 @@ def test_a_card_that_is_not_ours_keeps_its_text(tmp_path):
 
 def test_a_card_that_cannot_be_written_is_a_warning(tmp_path, caplog):
     with caplog.at_level(logging.WARNING):
-        assert ev.record_in_card(tmp_path / "missing", _eval_out(1)) is None
+        assert evaluation.record_in_card(tmp_path / "missing", _eval_out(1)) is None
     assert "the result was not recorded in the model card of" in caplog.text
 
 
@@ -248,7 +252,7 @@ def test_zero_wrench_feeds_zeros_in_the_wrench_and_the_rest_unchanged():
     obs = rng.normal(size=(3, 18)).astype(np.float32)
     original = obs.copy()
     inner = Recorder()
-    policy = ev.ZeroWrench(inner)
+    policy = rollout.ZeroWrench(inner)
     policy.reset([0, 1, 2], obs, [{}] * 3)
     policy.act(obs, [{}] * 3)
     for seen in inner.seen:
@@ -258,9 +262,9 @@ def test_zero_wrench_feeds_zeros_in_the_wrench_and_the_rest_unchanged():
     assert policy.name == "recorder (wrench zeroed)"
     # through the harness: every observation the policy gets has a zero wrench, and the config says so
     inner = Recorder()
-    cfg = ev.EvalConfig(policy_path="stub", episodes=1, seed=0, n_envs=1, progress=False, zero_wrench=True,
-                        seed_check=False)  # fmt: skip
-    out = ev.evaluate(cfg, policy=inner)
+    cfg = evaluation.EvalConfig(policy_path="stub", episodes=1, seed=0, n_envs=1, progress=False,
+                                zero_wrench=True, seed_check=False)  # fmt: skip
+    out = evaluation.evaluate(cfg, policy=inner)
     assert len(inner.seen) > 1 and all(np.all(s[:, :6] == 0.0) for s in inner.seen)
     assert any(np.abs(s[:, 6:]).max() > 0 for s in inner.seen)  # the pose still reaches the policy
     assert out["config"]["zero_wrench"] is True and out["config"]["policy"] == "recorder (wrench zeroed)"

@@ -11,9 +11,9 @@ import pytest
 import torch
 
 from dataset_tools.reader import read_episodes
+from lerobot_seq2seq.harness.checkpoints import load_checkpoint
 from lerobot_seq2seq.model_card import load_card
 from lerobot_seq2seq.scripts import select as select_cli
-from lerobot_seq2seq.scripts.replay import load_policy
 from lerobot_seq2seq.selection import (
     final_target_deltas,
     final_target_errors,
@@ -81,7 +81,7 @@ def test_selection_picks_the_lower_held_out_plan_error_not_the_last_step(selecti
     saved = json.loads((selection_run / "selection.json").read_text())
     assert saved["selected_step"] == 200 and saved["held_out_episodes"] == list(range(16, 24))
     # The score is what the module says it is, on the same episodes.
-    loaded = load_policy(selected_checkpoint(selection_run))
+    loaded = load_checkpoint(selected_checkpoint(selection_run))
     held = read_episodes(synthetic_root, list(range(16, 24)))
     err = final_target_errors(loaded, held)
     assert scores[200] == pytest.approx(score(err))

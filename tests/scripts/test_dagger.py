@@ -24,8 +24,8 @@ import sim_envs
 from dataset_tools import schema
 from dataset_tools.reader import read_episodes
 from dataset_tools.validate import validate
+from lerobot_seq2seq.harness.rollout import recorded_seeds
 from lerobot_seq2seq.scripts import dagger as dg
-from lerobot_seq2seq.scripts.eval import recorded_seeds
 from lerobot_seq2seq.teleop_expert import TeleopExpert
 from sim_envs.experts import run_expert_episode
 from sim_envs.experts.base import Expert

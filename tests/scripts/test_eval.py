@@ -28,8 +28,9 @@ from torch import Tensor
 
 import lerobot_policy_seq2seq  # noqa: F401  registers policies and envs
 from dataset_tools import schema
-from lerobot_seq2seq.harness import tasks
+from lerobot_seq2seq.harness import checkpoints, evaluation, rollout, tasks
 from lerobot_seq2seq.scripts import eval as ev
+from lerobot_seq2seq.scripts.stats import SuccessRate
 from sim_envs.tasks.registry import get_task
 from tests.scripts.conftest import save_processors
 
@@ -127,7 +128,7 @@ def _expert_records(task: str) -> list[Any]:
 
     env = get_task(task).make_env()
     try:
-        return [run_expert_episode(env, s) for s in ev.eval_seeds(EVAL_SEED, N_AGREE)]
+        return [run_expert_episode(env, s) for s in rollout.eval_seeds(EVAL_SEED, N_AGREE)]
     finally:
         env.close()
 
@@ -208,17 +209,17 @@ def _launcher(import_test_policy: bool) -> list[str]:
 
 
 def _ours(ckpt: Path, tmp: Path, task: str = "door_open") -> dict[str, Any]:
-    cfg = ev.EvalConfig(
+    cfg = evaluation.EvalConfig(
         policy_path=str(ckpt), env=task, episodes=N_AGREE, seed=EVAL_SEED, n_envs=WAVE, output_dir=str(tmp),
         progress=False,
     )  # fmt: skip
-    return ev.evaluate(cfg)
+    return evaluation.evaluate(cfg)
 
 
 # ── success counting on scripted policies made from the expert ──────────────────────────────────────────
 
 
-class MaskedExpert(ev.ExpertPolicy):
+class MaskedExpert(rollout.ExpertPolicy):
     """The expert in envs whose seed is even; zero actions (the door stays shut) in the others."""
 
     def act(self, obs: np.ndarray, infos: list[dict[str, Any]]) -> np.ndarray:
@@ -228,9 +229,11 @@ class MaskedExpert(ev.ExpertPolicy):
 
 
 def test_expert_policy_matches_run_expert_episode(expert_records: list[Any]) -> None:
-    vec = ev.make_vector_env("door_open", WAVE)
+    vec = rollout.make_vector_env("door_open", WAVE)
     try:
-        res = ev.run_episodes(ev.ExpertPolicy(), vec, ev.eval_seeds(EVAL_SEED, N_AGREE), progress=False)
+        res = rollout.run_episodes(
+            rollout.ExpertPolicy(), vec, rollout.eval_seeds(EVAL_SEED, N_AGREE), progress=False
+        )
     finally:
         vec.close()
     assert [r.seed for r in res] == [rec.seed for rec in expert_records]
@@ -245,10 +248,10 @@ def test_expert_policy_matches_run_expert_episode(expert_records: list[Any]) -> 
 
 
 def test_success_counting_masked_expert(expert_records: list[Any]) -> None:
-    seeds = ev.eval_seeds(EVAL_SEED, 5)  # 5 episodes, waves of 2: the last wave's extra env is dropped
-    vec = ev.make_vector_env("door_open", 2)
+    seeds = rollout.eval_seeds(EVAL_SEED, 5)  # 5 episodes, waves of 2: the last wave's extra env is dropped
+    vec = rollout.make_vector_env("door_open", 2)
     try:
-        res = ev.run_episodes(MaskedExpert(), vec, seeds, progress=False)
+        res = rollout.run_episodes(MaskedExpert(), vec, seeds, progress=False)
     finally:
         vec.close()
     assert [r.seed for r in res] == seeds and [r.episode_index for r in res] == list(range(5))
@@ -262,9 +265,9 @@ def test_success_counting_masked_expert(expert_records: list[Any]) -> None:
             assert r.success == by_seed[r.seed]
     k = sum(r.success for r in res)
     assert k == sum(s % 2 == 0 for s in seeds)
-    summ = ev.summarize(res, wall_s=1.0)
+    summ = rollout.summarize(res, wall_s=1.0)
     assert summ["successes"] == k and summ["n_episodes"] == 5
-    lo, hi = ev.SuccessRate.of(k, 5).low, ev.SuccessRate.of(k, 5).high
+    lo, hi = SuccessRate.of(k, 5).low, SuccessRate.of(k, 5).high
     assert (summ["ci95_low"], summ["ci95_high"]) == (lo, hi)
     assert summ["summary"].startswith(f"success {k}/5 = {100 * k / 5:.1f}% [95% CI ")
 
@@ -295,15 +298,15 @@ def test_cli_expert_writes_json_and_table(tmp_path: Path, capsys: pytest.Capture
 
 
 def test_eval_seeds_disjoint_from_recording_seeds(recorded_root: Path) -> None:
-    used = ev.recorded_seeds(recorded_root)
+    used = rollout.recorded_seeds(recorded_root)
     rows = schema.read_episode_sidecar(recorded_root)
     assert {int(r["seed"]) for r in rows} <= used and min(used) == 0
-    ev.check_disjoint(ev.eval_seeds(0, 200), recorded_root)  # no error
-    assert not used & set(ev.eval_seeds(0, 10_000))
+    rollout.check_disjoint(rollout.eval_seeds(0, 200), recorded_root)  # no error
+    assert not used & set(rollout.eval_seeds(0, 10_000))
     # record's largest possible range for N episodes at --seed s is [s, s + 3N + 10); eval starts at the base
-    assert min(ev.eval_seeds(0, 1)) > 0 + 3 * 10_000 + 10
-    with pytest.raises(ev.EvalError, match=re.escape("--seed -1, expected >= 0")):
-        ev.eval_seeds(-1, 5)
+    assert min(rollout.eval_seeds(0, 1)) > 0 + 3 * 10_000 + 10
+    with pytest.raises(rollout.EvalError, match=re.escape("--seed -1, expected >= 0")):
+        rollout.eval_seeds(-1, 5)
 
 
 def test_refuses_overlapping_seeds(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -312,9 +315,11 @@ def test_refuses_overlapping_seeds(tmp_path: Path, capsys: pytest.CaptureFixture
     base = schema.EVAL_SEED_BASE
     rows = [{"episode_index": i, "seed": base + 10 + i, "success": True} for i in range(3)]
     (root / schema.EPISODES_SIDECAR).write_text("".join(json.dumps(r) + "\n" for r in rows))
-    with pytest.raises(ev.EvalError, match=re.escape(f"3 evaluation seed(s) ({base + 10}, {base + 11}, ")):
-        ev.check_disjoint(ev.eval_seeds(0, 50), root)
-    ev.check_disjoint(ev.eval_seeds(13, 50), root)
+    with pytest.raises(
+        rollout.EvalError, match=re.escape(f"3 evaluation seed(s) ({base + 10}, {base + 11}, ")
+    ):
+        rollout.check_disjoint(rollout.eval_seeds(0, 50), root)
+    rollout.check_disjoint(rollout.eval_seeds(13, 50), root)
     # the CLI finds the dataset through the checkpoint's train_config.json and refuses before any rollout
     ckpt = tmp_path / "ckpt"
     ckpt.mkdir()
@@ -329,8 +334,8 @@ def test_refuses_overlapping_seeds(tmp_path: Path, capsys: pytest.CaptureFixture
     assert rc == 1
     # a checkpoint whose training dataset is not on this machine: refused, unless --no-seed-check
     (ckpt / "train_config.json").write_text(json.dumps({"dataset": {"root": str(tmp_path / "gone")}}))
-    with pytest.raises(ev.EvalError, match=re.escape(f"training dataset {tmp_path / 'gone'} not found")):
-        ev.evaluate(ev.EvalConfig(policy_path=str(ckpt), episodes=2, seed=0, progress=False))
+    with pytest.raises(rollout.EvalError, match=re.escape(f"training dataset {tmp_path / 'gone'} not found")):
+        evaluation.evaluate(evaluation.EvalConfig(policy_path=str(ckpt), episodes=2, seed=0, progress=False))
 
 
 def test_a_checkpoint_is_refused_for_a_task_it_was_not_trained_on(tmp_path: Path) -> None:
@@ -344,8 +349,10 @@ def test_a_checkpoint_is_refused_for_a_task_it_was_not_trained_on(tmp_path: Path
     msg = re.escape(
         f"was trained on snap_on (its dataset {root}), not on --env door_open: pass --env snap_on"
     )
-    with pytest.raises(ev.EvalError, match=msg):
-        ev.evaluate(ev.EvalConfig(policy_path=str(ckpt), env="door_open", episodes=2, output_dir=str(out)))
+    with pytest.raises(rollout.EvalError, match=msg):
+        evaluation.evaluate(
+            evaluation.EvalConfig(policy_path=str(ckpt), env="door_open", episodes=2, output_dir=str(out))
+        )
     assert not out.exists()  # refused before anything is loaded or written
     assert tasks.recorded_task(root) == "snap_on"
     (root / schema.DATASET_SIDECAR).write_text(json.dumps({"created_by": "convert"}))
@@ -393,8 +400,8 @@ def test_lerobot_eval_agreement_randomized(tmp_path: Path, replay_ckpt: tuple[Pa
     policy = EvalReplayPolicy.from_pretrained(ckpt, config=cfg)
     policy.save_pretrained(closed_loop)
     save_processors(cfg, closed_loop)
-    ours = ev.evaluate(
-        ev.EvalConfig(
+    ours = evaluation.evaluate(
+        evaluation.EvalConfig(
             policy_path=str(closed_loop), episodes=N_AGREE, seed=EVAL_SEED, n_envs=WAVE, randomize="bias",
             output_dir=str(tmp_path / "ours"), progress=False,
         )
@@ -421,12 +428,12 @@ def test_lerobot_eval_agreement_seq2seq_checkpoint(tmp_path: Path, seq2seq_ckpt:
 def test_async_vector_env_gives_the_same_episodes() -> None:
     """Workers of an AsyncVectorEnv must register the env themselves; an episode depends on its seed only,
     not on the wave size or the vector-env kind."""
-    seeds = ev.eval_seeds(0, 2)
+    seeds = rollout.eval_seeds(0, 2)
     rows = []
     for n_envs, use_async in ((1, False), (2, True)):
-        vec = ev.make_vector_env("door_open", n_envs, use_async=use_async)
+        vec = rollout.make_vector_env("door_open", n_envs, use_async=use_async)
         try:
-            res = ev.run_episodes(ev.ExpertPolicy(), vec, seeds, progress=False)
+            res = rollout.run_episodes(rollout.ExpertPolicy(), vec, seeds, progress=False)
         finally:
             vec.close()
         rows.append([(r.seed, r.success, r.steps, r.peak_contact_force, r.hidden_state) for r in res])
@@ -440,14 +447,14 @@ def test_async_vector_env_gives_the_same_episodes() -> None:
 def test_policy_set_reaches_the_policy_and_the_record(seq2seq_ckpt: Path, tmp_path: Path) -> None:
     from lerobot_seq2seq import model_card
 
-    loaded = ev.LeRobotPolicy(seq2seq_ckpt, "door_open", overrides={"observation_latency_steps": 2})
+    loaded = checkpoints.LeRobotPolicy(seq2seq_ckpt, "door_open", overrides={"observation_latency_steps": 2})
     assert loaded.policy.config.observation_latency_steps == 2
-    assert ev.LeRobotPolicy(seq2seq_ckpt, "door_open").policy.config.observation_latency_steps == 0
-    cfg = ev.EvalConfig(
+    assert checkpoints.LeRobotPolicy(seq2seq_ckpt, "door_open").policy.config.observation_latency_steps == 0
+    cfg = evaluation.EvalConfig(
         policy_path=str(seq2seq_ckpt), episodes=2, n_envs=2, progress=False, randomize="latency",
-        policy_overrides=ev.parse_overrides(["observation_latency_steps=1"]), update_card=False,
+        policy_overrides=rollout.parse_overrides(["observation_latency_steps=1"]), update_card=False,
     )  # fmt: skip
-    out = ev.evaluate(cfg)
+    out = evaluation.evaluate(cfg)
     assert out["config"]["policy_overrides"] == {"observation_latency_steps": 1}
     e = model_card.Evaluation.from_eval_output(out)
     assert e.policy_settings == {"observation_latency_steps": 1}
@@ -457,10 +464,14 @@ def test_policy_set_reaches_the_policy_and_the_record(seq2seq_ckpt: Path, tmp_pa
     assert e.settings() != plain.settings()  # a result with the setting does not replace one without it
     assert "latency; policy observation_latency_steps=1" in model_card.evaluation_section([e])
     # a caller-built policy is used as built: its settings must be the config's (else the record would lie)
-    with pytest.raises(ev.EvalError, match=r"policy_overrides \{'observation_latency_steps': 1\} but the "):
-        ev.evaluate(cfg, policy=ev.LeRobotPolicy(seq2seq_ckpt, "door_open"))
-    matching = ev.LeRobotPolicy(seq2seq_ckpt, "door_open", overrides={"observation_latency_steps": 1})
-    again = ev.evaluate(cfg, policy=matching)
+    with pytest.raises(
+        rollout.EvalError, match=r"policy_overrides \{'observation_latency_steps': 1\} but the "
+    ):
+        evaluation.evaluate(cfg, policy=checkpoints.LeRobotPolicy(seq2seq_ckpt, "door_open"))
+    matching = checkpoints.LeRobotPolicy(
+        seq2seq_ckpt, "door_open", overrides={"observation_latency_steps": 1}
+    )
+    again = evaluation.evaluate(cfg, policy=matching)
     assert [e["success"] for e in again["episodes"]] == [e["success"] for e in out["episodes"]]
     assert [e["mean_contact_force"] for e in again["episodes"]] == [
         e["mean_contact_force"] for e in out["episodes"]
@@ -470,17 +481,20 @@ def test_policy_set_reaches_the_policy_and_the_record(seq2seq_ckpt: Path, tmp_pa
 def test_policy_set_refuses_what_the_config_does_not_take(
     seq2seq_ckpt: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    with pytest.raises(ev.EvalError, match=r"--policy.set colour, latency: not fields of .*Seq2SeqConfig"):
-        ev.LeRobotPolicy(seq2seq_ckpt, "door_open", overrides={"colour": 1, "latency": 2})
-    with pytest.raises(ev.EvalError, match="observation_latency_steps=-1 is invalid"):
-        ev.LeRobotPolicy(seq2seq_ckpt, "door_open", overrides={"observation_latency_steps": -1})
-    assert ev.parse_overrides(["a=1", "b=[0.5, 1]", "c=true", "d=mode"]) == {
+    with pytest.raises(
+        rollout.EvalError, match=r"--policy.set colour, latency: not fields of .*Seq2SeqConfig"
+    ):
+        checkpoints.LeRobotPolicy(seq2seq_ckpt, "door_open", overrides={"colour": 1, "latency": 2})
+    with pytest.raises(rollout.EvalError, match="observation_latency_steps=-1 is invalid"):
+        checkpoints.LeRobotPolicy(seq2seq_ckpt, "door_open", overrides={"observation_latency_steps": -1})
+    assert rollout.parse_overrides(["a=1", "b=[0.5, 1]", "c=true", "d=mode"]) == {
         "a": 1, "b": [0.5, 1], "c": True, "d": "mode",
     }  # fmt: skip
-    with pytest.raises(ev.EvalError, match="'x', '=1': expected KEY=VALUE"):
-        ev.parse_overrides(["x", "=1", "y=2"])
-    with pytest.raises(ev.EvalError, match="not to the expert"):
-        ev.evaluate(ev.EvalConfig(policy_path=ev.EXPERT, episodes=1, n_envs=1, progress=False,
-                                  policy_overrides={"observation_latency_steps": 1}))  # fmt: skip
+    with pytest.raises(rollout.EvalError, match="'x', '=1': expected KEY=VALUE"):
+        rollout.parse_overrides(["x", "=1", "y=2"])
+    with pytest.raises(rollout.EvalError, match="not to the expert"):
+        expert = evaluation.EvalConfig(policy_path=rollout.EXPERT, episodes=1, n_envs=1, progress=False,
+                                       policy_overrides={"observation_latency_steps": 1})  # fmt: skip
+        evaluation.evaluate(expert)
     assert ev.main(["--policy.path", str(seq2seq_ckpt), "--episodes", "1", "--policy.set", "nope"]) != 0
     assert "expected KEY=VALUE" in capsys.readouterr().err

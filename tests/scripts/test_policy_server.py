@@ -22,8 +22,9 @@ import pytest
 from lerobot.remote_inference import ErrorCode, ProtocolError
 
 from dataset_tools import schema
+from lerobot_seq2seq.harness.checkpoints import LeRobotPolicy
+from lerobot_seq2seq.harness.rollout import BatchPolicy, eval_seeds, make_vector_env, run_episodes
 from lerobot_seq2seq.scripts import serve
-from lerobot_seq2seq.scripts.eval import BatchPolicy, LeRobotPolicy, eval_seeds, make_vector_env, run_episodes
 from lerobot_seq2seq.serving import (
     DEFAULT_HOST,
     RemotePolicy,
