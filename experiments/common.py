@@ -21,7 +21,7 @@ from dataset_tools.reader import load_info
 from dataset_tools.record import record
 from lerobot_seq2seq.configuration_seq2seq import RELEASE_DEFAULTS
 from lerobot_seq2seq.harness.evaluation import EvalConfig, evaluate
-from lerobot_seq2seq.scripts.demo import config_for, train
+from lerobot_seq2seq.harness.training import config_for, train
 from lerobot_seq2seq.scripts.stats import SuccessRate
 from lerobot_seq2seq.selection import SELECTION_FILE, select_checkpoint, selected_checkpoint
 from lerobot_seq2seq.train_configs import TRAIN_CONFIGS

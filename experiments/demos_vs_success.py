@@ -53,7 +53,7 @@ from dataset_tools.subset import subset
 from dataset_tools.writer import write_text_atomic
 from lerobot_seq2seq.baselines.curves import COLUMNS as CURVE_COLUMNS
 from lerobot_seq2seq.baselines.curves import CurvePoint
-from lerobot_seq2seq.scripts.demo import config_for
+from lerobot_seq2seq.harness.training import config_for
 from lerobot_seq2seq.scripts.stats import SuccessRate
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

@@ -59,7 +59,7 @@ def test_the_demo_runs_from_the_wheel_outside_the_repository(tmp_path):
     work.mkdir()
     env = {**os.environ, "PYTHONPATH": str(site), "HF_HUB_OFFLINE": "1", "MUJOCO_GL": "egl"}
     where = subprocess.run(
-        [sys.executable, "-c", "import lerobot_seq2seq.scripts.demo as d; print(d.CONFIGS)"],
+        [sys.executable, "-c", "import lerobot_seq2seq.harness.training as t; print(t.CONFIGS)"],
         cwd=work, env=env, capture_output=True, text=True, check=True,
     )  # fmt: skip
     assert Path(where.stdout.strip()).is_relative_to(site), where.stdout

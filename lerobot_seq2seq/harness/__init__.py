@@ -7,6 +7,7 @@ the benchmarks share. The commands parse arguments and print; what they run live
   touch-ablation policies, the held-out seed checks and the summary of episodes.
 - `checkpoints`: loading a checkpoint folder (LeRobot, RL, or the expert) as a `BatchPolicy`.
 - `evaluation`: one evaluation (`EvalConfig` -> `evaluate`), its outputs and the model card's row.
+- `training`: the training configs of configs/ and training through `lerobot-train`.
 
 This package imports nothing heavy (no torch, no LeRobot) at import time, so that every command's `--help`
 answers at once; the modules import those where a policy is loaded or trained.

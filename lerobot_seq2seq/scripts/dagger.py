@@ -71,7 +71,7 @@ from dataset_tools.errors import raise_if
 from dataset_tools.writer import EpisodeWriter, checkpoint_extra, restore_checkpoint, write_text_atomic
 from lerobot_seq2seq.harness.checkpoints import LeRobotPolicy
 from lerobot_seq2seq.harness.tasks import TaskError, task_spec
-from lerobot_seq2seq.scripts.demo import config_for, train
+from lerobot_seq2seq.harness.training import config_for, train
 from lerobot_seq2seq.teleop_expert import TeleopExpert, make_teleop
 from sim_envs.experts import run_expert_episode
 
@@ -290,7 +290,7 @@ class Trainer(Protocol):
 
 @dataclass
 class LeRobotTrainer:
-    """lerobot-train as every other run uses it (`scripts/demo.py: train`), `--policy.path` to fine-tune.
+    """lerobot-train as every other run uses it (`harness.training.train`), `--policy.path` to fine-tune.
     Each checkpoint gets its own `bank_seed`, so consecutive iterations replay different bank explorations."""
 
     config: Path
