@@ -24,6 +24,10 @@ import time
 from pathlib import Path
 from typing import Any
 
+import sim_envs
+from dataset_tools.schema import read_episode_sidecar
+from lerobot_seq2seq.baselines.cli import record_with_agent
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import (
@@ -44,8 +48,6 @@ ROWS = ("Seq2Seq (absolute wrench)", "Seq2Seq-Oracle (absolute wrench)")
 
 def agent_dataset(checkpoint: Path, episodes: int, out: Path, task: str) -> Path:
     """The demonstrations with the agent as the skill expert (recorded once; a partial one is redone)."""
-    from lerobot_seq2seq.baselines.cli import record_with_agent
-
     root = out / "data" / f"{task}_rl_expert_n{episodes}"
     if (root / "meta" / "info.json").is_file() and not (root.parent / f"{root.name}.partial").exists():
         return root
@@ -56,8 +58,6 @@ def agent_dataset(checkpoint: Path, episodes: int, out: Path, task: str) -> Path
 def episode_facts(root: Path) -> tuple[list[int], list[int]]:
     """Each episode's recording seed and skill length in control steps (the dataset's per-episode
     sidecar, read once)."""
-    from dataset_tools.schema import read_episode_sidecar
-
     rows = read_episode_sidecar(root)
     return [int(r["seed"]) for r in rows], [int(r["n_skill"]) for r in rows]
 
@@ -69,8 +69,6 @@ def seeds_of(out: Path, variant: Any, n_seeds: int) -> SeedSummary | None:
 
 
 def run(args: argparse.Namespace) -> dict[str, Any]:
-    import sim_envs
-
     spec = sim_envs.get_task(args.env)
     out, scripted = Path(args.out), Path(args.scripted)
     scripted_data = scripted / "data" / f"{spec.name}_n{args.episodes}"

@@ -23,10 +23,13 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import SeedSummary, checkpoints, evaluated, randomize_suffix, rate_of
 
+import sim_envs
 from lerobot_seq2seq.harness.rollout import parse_overrides
 from sim_envs.randomization import FACTORS
 
@@ -36,10 +39,6 @@ CELLS = ("off", *FACTORS, "realistic")
 def fixed_poses(task: str) -> list[list[float]]:
     """Three poses of the hidden object: the middle of its range and two points 60% of the way to opposite
     corners (the paper's three fixed rail poses)."""
-    import numpy as np
-
-    import sim_envs
-
     spec = sim_envs.get_task(task)
     lo, hi = np.asarray(spec.hidden_low), np.asarray(spec.hidden_high)
     mid = (lo + hi) / 2
@@ -149,7 +148,6 @@ def plot(path: Path, task: str, cells: list[str], table: dict, seeds: list[str])
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     x = np.arange(len(cells))
     fig, ax = plt.subplots(figsize=(1.0 * len(cells) + 2, 3.6))
