@@ -51,9 +51,9 @@ from lerobot.policies.rtc import QueueSnapshot
 from lerobot.remote_inference import RemoteClient
 from lerobot.sim.config import SimConfig, SimSettings
 
-import sim_envs
-import sim_envs.lerobot_envs  # registers the EnvConfigs of the tasks
+import sim_envs.lerobot_envs  # noqa: F401  registers the EnvConfigs of the tasks
 from dataset_tools import schema
+from lerobot_seq2seq.harness.tasks import task_spec
 
 DEFAULT_HOST = "127.0.0.1"  # the loopback address: another machine reaches the server only when told to
 DEFAULT_PORT = 7447  # Zenoh's default port, also RemoteInferenceConfig's default endpoint
@@ -75,12 +75,7 @@ class ServingContract:
 def serving_contract(env_name: str) -> ServingContract:
     """The contract of task `env_name`, as LeRobot's sim robot describes the task (the same state and
     action names and semantics), restricted to the policy's input, `observation.state`."""
-    try:
-        spec = sim_envs.get_task(env_name)
-    except KeyError:
-        raise ValueError(
-            f"task {env_name!r} is not registered, expected one of: {', '.join(sim_envs.task_names())}"
-        ) from None
+    spec = task_spec(env_name)  # a TaskError (ValueError) listing the tasks for another name
     settings = EnvConfig.get_choice_class(spec.name)().sim_settings()
     sim = SimConfig.resolve(SimSettings(**settings), settings["task"])
     state = FeatureSpec(

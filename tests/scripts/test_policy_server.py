@@ -180,7 +180,7 @@ def test_server_config_refuses_what_is_no_checkpoint_or_task(tmp_path: Path, che
     empty.mkdir()
     with pytest.raises(ValueError, match=re.escape(f"{empty} has no config.json, expected a LeRobot")):
         server_config(empty, "door_open")
-    with pytest.raises(ValueError, match=re.escape("task 'door' is not registered, expected one of: ")):
+    with pytest.raises(ValueError, match=re.escape("--env 'door' is not a task; expected one of door_")):
         server_config(checkpoint_dir, "door")
     with pytest.raises(ValueError, match=re.escape("port 0, expected 1..65535")):
         server_config(checkpoint_dir, "door_open", port=0)
@@ -192,4 +192,4 @@ def test_serve_config_command_writes_the_file_and_refuses_a_wrong_task(checkpoin
     assert json.loads(out.read_text()) == json.loads(json.dumps(server_config(checkpoint_dir, "door_open")))
     assert f"lerobot-policy-server --config_path={out}" in capsys.readouterr().out
     assert serve.main([str(checkpoint_dir), "--env", "door", "-o", str(out)]) == 1
-    assert "seq2seq-serve-config: task 'door' is not registered" in capsys.readouterr().err
+    assert "seq2seq-serve-config: --env 'door' is not a task; expected one of" in capsys.readouterr().err
