@@ -42,6 +42,8 @@ logger = logging.getLogger(__name__)
 
 @dataclass
 class EvalConfig:
+    """One evaluation, as seq2seq-eval's options set it (the same names, without the dashes)."""
+
     policy_path: str  # a checkpoint folder, or "expert"
     env: str = "door_open"
     episodes: int = 200

@@ -57,8 +57,6 @@ from lerobot_seq2seq.scripts.help_format import DefaultsHelpFormatter
 
 EXIT_OK, EXIT_INVALID, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
-# ── command line ────────────────────────────────────────────────────────────────────────────────────────
-
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
