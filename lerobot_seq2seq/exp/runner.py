@@ -16,7 +16,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-from ..scripts.eval import parse_overrides
+from ..harness.rollout import parse_overrides
 from ..variants import VARIANTS
 from . import runs
 from .spec import Spec

@@ -21,8 +21,8 @@ from typing import Any
 
 from dataset_tools.reader import load_info
 from dataset_tools.record import record
-from lerobot_seq2seq.scripts.demo import config_for, train
-from lerobot_seq2seq.scripts.eval import EvalConfig, evaluate
+from lerobot_seq2seq.harness.evaluation import EvalConfig, evaluate
+from lerobot_seq2seq.harness.training import config_for, train
 from lerobot_seq2seq.scripts.stats import SuccessRate
 from lerobot_seq2seq.selection import SELECTION_FILE, select_checkpoint, selected_checkpoint
 from lerobot_seq2seq.variants import TRAIN_SEEDS, Variant
