@@ -26,7 +26,7 @@ EXAMPLES = """examples:
   seq2seq-dataset validate data/door_open
   seq2seq-dataset info data/door_open --plot door_open.png
   seq2seq-dataset subset data/door_open --n 10 --seed 0 --root data/door_open_n10
-  seq2seq-dataset strip-context data/old_door --out data/old_door_slim
+  seq2seq-dataset strip-context data/old_door --root data/old_door_slim
   seq2seq-dataset push data/door_open --repo-id me/door_open
   seq2seq-dataset pull me/door_open --root data/door_open
 """
@@ -87,7 +87,7 @@ def _randomization(text: str) -> str:
 CONTEXT_REMOVED = (
     f"datasets carry no per-frame episode copy ({schema.CONTEXT}) any more: the policy builds whole "
     "episodes from an episode table it reads once from the frames. Datasets that have the column still "
-    "validate and train; `seq2seq-dataset strip-context SRC --out DST` copies one without it"
+    "validate and train; `seq2seq-dataset strip-context SRC --root DST` copies one without it"
 )
 
 
@@ -237,8 +237,16 @@ def build_parser() -> argparse.ArgumentParser:
         "(8x the disk for the door). The policy ignores the column, so this only saves space.",
     )
     p.add_argument("src", type=Path, metavar="SRC", help="the dataset to copy")
-    p.add_argument("--out", type=Path, required=True, help="dataset folder to create (must not exist)")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing --out")
+    # --root like every command that creates a dataset; --out, its first name, still accepted
+    p.add_argument(
+        "--root",
+        "--out",
+        dest="root",
+        type=Path,
+        required=True,
+        help="dataset folder to create (must not exist)",
+    )
+    p.add_argument("--overwrite", action="store_true", help="replace an existing --root")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     p = sub.add_parser("add-context", add_help=False)  # removed; no help: not listed
@@ -350,7 +358,7 @@ def run(args: argparse.Namespace) -> int:
     elif cmd == "strip-context":
         from dataset_tools.strip_context import strip_context
 
-        out = strip_context(args.src, args.out, overwrite=args.overwrite, progress=not args.no_progress)
+        out = strip_context(args.src, args.root, overwrite=args.overwrite, progress=not args.no_progress)
         print(f"wrote {out}")
     elif cmd == "add-context":
         print(f"error: add-context was removed: {CONTEXT_REMOVED}.", file=sys.stderr)

@@ -159,7 +159,7 @@ def _context_problems(
             Problem(
                 message=f"{T} frames, more than the {L} the legacy episode context holds: expected at most "
                 f"{L} frames per episode; the policy does not read the column: copy the dataset without it "
-                "(`seq2seq-dataset strip-context SRC --out DST`)",
+                "(`seq2seq-dataset strip-context SRC --root DST`)",
                 **where(file, episode, "-", schema.CONTEXT),
             )
         ]
@@ -183,7 +183,7 @@ def _context_problems(
             message=f"context row {t} '{CONTEXT_CHANNEL_NAMES[c]}' is {float(ctx[r, j]):.8g}, expected "
             f"{float(want[j]):.8g}: every frame's context must be its episode's frames "
             f"(schema.episode_context); {bad.size} of {T} frame(s) differ; the policy does not read the "
-            "legacy column: copy the dataset without it (`seq2seq-dataset strip-context SRC --out DST`)",
+            "legacy column: copy the dataset without it (`seq2seq-dataset strip-context SRC --root DST`)",
             **where(file, episode, int(frames[r]), schema.CONTEXT),
         )
     ]

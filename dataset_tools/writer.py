@@ -264,7 +264,7 @@ class EpisodeWriter:
                         Problem(
                             message=f"the dataset has the legacy per-frame episode copy ({L} frames), which "
                             "is no longer written: expected a dataset without it; copy it without the "
-                            f"column first (`seq2seq-dataset strip-context {self.root} --out DST`)",
+                            f"column first (`seq2seq-dataset strip-context {self.root} --root DST`)",
                             **where(self.root / "meta" / "info.json", "-", "-", schema.CONTEXT),
                         )
                     ],

@@ -80,7 +80,7 @@ class BCLSTMConfig(PreTrainedConfig):
             logging.getLogger(__name__).warning(
                 "The dataset has the legacy column %s: LeRobot reads it into every %d-frame training window "
                 "(unused by BC-LSTM, and ~100x the data of the window's other keys). Train on a copy without "
-                "it: `seq2seq-dataset strip-context SRC --out DST`.",
+                "it: `seq2seq-dataset strip-context SRC --root DST`.",
                 schema.CONTEXT,
                 self.history,
             )

@@ -109,7 +109,7 @@ def test_validate_catches_a_corrupted_frame(old, episodes):
     assert (p.episode, p.row, p.field) == ("2", "5", schema.CONTEXT)
     assert p.message.startswith("context row 3 'fz' is 123, expected ")
     assert (
-        "1 of 16 frame(s) differ" in p.message and "seq2seq-dataset strip-context SRC --out DST" in p.message
+        "1 of 16 frame(s) differ" in p.message and "seq2seq-dataset strip-context SRC --root DST" in p.message
     )
     assert "      2     16       5    11     yes    yes 1 problem(s)" in rep.table()
 
@@ -149,7 +149,7 @@ def test_validate_wrong_context_shape(old):
 @pytest.mark.slow
 def test_strip_context_copies_without_the_column(old, tmp_path, capsys):
     dst = tmp_path / "slim"
-    assert cli.main(["strip-context", str(old), "--out", str(dst), "--no-progress"]) == 0
+    assert cli.main(["strip-context", str(old), "--root", str(dst), "--no-progress"]) == 0
     assert capsys.readouterr().out.strip() == f"wrote {dst}"
     assert validate(dst).ok
     assert schema.CONTEXT not in _info(dst)["features"]
@@ -164,7 +164,9 @@ def test_strip_context_copies_without_the_column(old, tmp_path, capsys):
     assert di == {**si, "repo_id": "local/slim"}  # the source's, and the copy's repo id
     sizes = [sum(f.stat().st_size for f in r.rglob("*") if f.is_file()) for r in (old, dst)]
     assert sizes[1] < sizes[0] / 3
-    assert cli.main(["strip-context", str(old), "--out", str(dst)]) == 1  # exists
+    assert (
+        cli.main(["strip-context", str(old), "--out", str(dst)]) == 1
+    )  # exists (--out: the old name of --root)
     assert "already exists; pass --overwrite" in capsys.readouterr().err
     with pytest.raises(DatasetInputError, match=re.escape("--out is the source itself")):
         strip_context(dst, dst, overwrite=True)
