@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 
 from dataset_tools import schema
 from dataset_tools.errors import DatasetInputError
+from dataset_tools.optional import MissingExtraError
 
 if TYPE_CHECKING:
     from dataset_tools.hub import Remote
@@ -388,7 +389,7 @@ def main(argv: list[str] | None = None) -> int:
     except DatasetInputError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
-    except (TargetExistsError, FileNotFoundError, RecordError, ValueError) as e:
+    except (TargetExistsError, FileNotFoundError, RecordError, ValueError, MissingExtraError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
 

@@ -30,8 +30,9 @@ if [ ! -x "$VENV/bin/python" ]; then
 fi
 echo ">> installing lerobot-seq2seq and its dependencies into $VENV (first time: a few minutes)"
 "$VENV/bin/python" -m pip install --quiet --upgrade pip
-# franka-sim: franky-control + franky-sim for tests/franka (the Franka plugin; pure wheels, no torch change)
-"$VENV/bin/python" -m pip install --quiet -e ".[dev,franka-sim,cluster]"
+# franka-sim: franky-control + franky-sim for tests/franka (the Franka plugin; pure wheels, no torch change);
+# cluster, rl, bags, hdf5: the optional dependencies the tests exercise (dataset_tools/optional.py)
+"$VENV/bin/python" -m pip install --quiet -e ".[dev,franka-sim,cluster,rl,bags,hdf5]"
 if "$VENV/bin/python" -c "$native_modules" 2>/dev/null; then
   echo native=1 >"$stamp"
 else

@@ -44,6 +44,7 @@ from dataset_tools.convert.mapping import Mapping, StreamSpec
 from dataset_tools.convert.resample import orientation_at
 from dataset_tools.convert.sources import EpisodeSource, SourceError
 from dataset_tools.errors import Problem, where
+from dataset_tools.optional import import_optional
 from dataset_tools.rotations import quat_conj, quat_mul
 
 logger = logging.getLogger(__name__)
@@ -353,8 +354,9 @@ def _same(data: Any, value: Any) -> bool:
 
 
 def _open(path: Path) -> Any:
-    from rosbags.highlevel import AnyReader
-    from rosbags.typesys import Stores, get_typestore
+    AnyReader = import_optional("rosbags.highlevel", "reading ROS bags").AnyReader
+    typesys = import_optional("rosbags.typesys", "reading ROS bags")
+    Stores, get_typestore = typesys.Stores, typesys.get_typestore
 
     try:
         return AnyReader([path], default_typestore=get_typestore(Stores.LATEST))
@@ -443,7 +445,8 @@ def write_bag(path: str | Path, topics: dict[str, TopicData], storage: str = "sq
 
     Header stamps are the given times (s, since the epoch); the receive time of a stamped message is its
     stamp + 1 ms (transport), of an unstamped one (string, int32) its time."""
-    from rosbags.typesys import Stores, get_typestore
+    typesys = import_optional("rosbags.typesys", "writing ROS bags")
+    Stores, get_typestore = typesys.Stores, typesys.get_typestore
 
     if storage not in BAG_STORAGES:
         raise ValueError(f"storage {storage!r}, expected one of {BAG_STORAGES}")
@@ -500,12 +503,10 @@ def write_bag(path: str | Path, topics: dict[str, TopicData], storage: str = "sq
 
     path = Path(path)
     if ros1:
-        from rosbags.rosbag1 import Writer as Writer1
-
-        writer: Any = Writer1(path)
+        writer: Any = import_optional("rosbags.rosbag1", "writing ROS 1 bags").Writer(path)
     else:
-        from rosbags.rosbag2 import StoragePlugin, Writer
-
+        rosbag2 = import_optional("rosbags.rosbag2", "writing ROS 2 bags")
+        StoragePlugin, Writer = rosbag2.StoragePlugin, rosbag2.Writer
         plugin = StoragePlugin.MCAP if storage == "mcap" else StoragePlugin.SQLITE3
         writer = Writer(path, version=9, storage_plugin=plugin)
     serialize = ts.serialize_ros1 if ros1 else ts.serialize_cdr

@@ -20,6 +20,7 @@ import pandas as pd
 from dataset_tools import schema
 from dataset_tools.convert.mapping import EXTENSIONS, FORMATS, TIME_UNITS, Mapping, StreamSpec
 from dataset_tools.errors import Problem, where
+from dataset_tools.optional import import_optional
 
 _INDEXED = re.compile(r"^(.*)\[(\d+)(?::(\d+))?\]$")  # key[i] or key[a:b]
 
@@ -344,8 +345,7 @@ def iter_sources(path: Path, mapping: Mapping) -> Iterator[EpisodeSource]:
             ) from None
         yield ArraySource(str(path), path.stem, arrays)
     else:
-        import h5py
-
+        h5py = import_optional("h5py", "reading HDF5 logs")
         try:
             f = h5py.File(path, "r")
         except Exception as e:

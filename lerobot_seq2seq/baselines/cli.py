@@ -22,6 +22,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from dataset_tools.optional import MissingExtraError
 from dataset_tools.record import record
 from lerobot_seq2seq.baselines.config import METHODS, RLConfig
 from lerobot_seq2seq.baselines.curves import plot_curves
@@ -188,7 +189,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                     raise ValueError(f"--curve {item!r}, expected LABEL=path/to/curve.csv")
                 pairs.append((label, path))
             print(f"wrote {plot_curves(pairs, args.png, args.title, args.logx)}")
-    except (ValueError, FileExistsError, FileNotFoundError, RuntimeError) as exc:
+    except (ValueError, FileExistsError, FileNotFoundError, RuntimeError, MissingExtraError) as exc:
         print(f"seq2seq-rl: error: {exc}", file=sys.stderr)
         return EXIT_INVALID
     return EXIT_OK

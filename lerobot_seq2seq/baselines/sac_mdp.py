@@ -9,6 +9,7 @@ from typing import Any
 
 import gymnasium as gym
 
+from dataset_tools.optional import import_optional
 from lerobot_seq2seq.baselines.config import RLConfig
 from lerobot_seq2seq.baselines.envs import make_train_env
 
@@ -30,8 +31,8 @@ class SB3SacAgent:
     """SB3 SAC on n_envs training envs (features: 18-D + e, start "explored" by default)."""
 
     def __init__(self, cfg: RLConfig) -> None:
-        from stable_baselines3 import SAC
-        from stable_baselines3.common.vec_env import DummyVecEnv
+        SAC = import_optional("stable_baselines3", "the SAC-MDP baseline").SAC
+        DummyVecEnv = import_optional("stable_baselines3.common.vec_env", "the SAC-MDP baseline").DummyVecEnv
 
         self.cfg = cfg
         start, task, reward = cfg.start_mode, cfg.task, cfg.reward_type
@@ -86,8 +87,8 @@ class SB3SacAgent:
     def load_state(self, folder: Path, env_seed: int) -> None:
         """Restore `save_state`'s folder; the envs start new episodes from seeds env_seed + i."""
         import torch
-        from stable_baselines3 import SAC
 
+        SAC = import_optional("stable_baselines3", "the SAC-MDP baseline").SAC
         self.model = SAC.load(folder / SB3_STATE, env=self.vec, device="cpu")
         self.model.load_replay_buffer(folder / SB3_REPLAY)
         torch.set_rng_state(torch.load(folder / "torch_rng.pt", weights_only=True)["torch_rng"])
@@ -99,6 +100,5 @@ class SB3SacAgent:
 
 def load_sb3(folder: Path) -> Any:
     """The SB3 SAC of a checkpoint folder (policy only, on the CPU)."""
-    from stable_baselines3 import SAC
-
+    SAC = import_optional("stable_baselines3", "a SAC-MDP checkpoint").SAC
     return SAC.load(folder / SB3_FILE, device="cpu")

@@ -23,6 +23,7 @@ from typing import Any
 
 import torch
 
+from dataset_tools.optional import import_optional
 from lerobot_seq2seq.baselines.config import RLConfig
 from lerobot_seq2seq.baselines.curves import CurvePoint, append_point
 from lerobot_seq2seq.baselines.demos import expert_demos
@@ -69,6 +70,8 @@ def train(cfg: RLConfig, resume: bool = False) -> dict[str, Any]:
     are not kept, the envs start new ones from seeds drawn from (seed, steps)."""
     torch.set_num_threads(cfg.threads)
     run = Path(cfg.output_dir)
+    if not cfg.spec.recurrent:  # its optional dependency, checked before anything is written
+        import_optional("stable_baselines3", f"the {cfg.method} baseline")
     if resume:
         check_resumable(run, cfg)
     elif (run / "curve.csv").exists() or (run / RESUME_DIR).exists():

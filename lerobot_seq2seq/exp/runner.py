@@ -16,6 +16,8 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from dataset_tools.optional import import_optional
+
 from ..harness.rollout import parse_overrides
 from ..variants import VARIANTS
 from . import runs
@@ -105,12 +107,7 @@ def launch_local(jobs: Sequence[Job], workers: int) -> list[list[dict[str, Any]]
 def launch_submitit(jobs: Sequence[Job], folder: Path, cluster: str | None, **params: Any) -> list[Any]:
     """The jobs as a submitit job array (`cluster` None: SLURM where there is one, else local processes;
     "local" or "debug" to force submitit's own executors); waits for every result."""
-    try:
-        import submitit  # optional: the `cluster` extra, needed only for this launcher
-    except ImportError as err:
-        raise RuntimeError(
-            "--launcher submitit needs submitit: pip install 'lerobot-seq2seq[cluster]'"
-        ) from err
+    submitit = import_optional("submitit", "seq2seq-exp run --launcher submitit")
     executor = submitit.AutoExecutor(folder=str(folder), cluster=cluster)
     if params:
         executor.update_parameters(**params)

@@ -16,6 +16,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from dataset_tools.optional import MissingExtraError
+
 from ..exp.report import RECORDS_DIR, ReportError, load_records, stale_sections, table, write_section
 from .help_format import DefaultsHelpFormatter
 
@@ -96,7 +98,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             shutil.copyfile(records_path, published)
         print(f"wrote the section {spec.name!r} of {args.into}; records in {published}")
         return 0
-    except (SpecError, ReportError) as err:
+    except (SpecError, ReportError, MissingExtraError) as err:
         print(f"seq2seq-exp: {err}", file=sys.stderr)
         return 2
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -196,6 +197,18 @@ def test_the_cli_refuses_an_unknown_task_without_writing_the_run(tmp_path: Path,
     out = tmp_path / "run"
     assert cli.main(["train", "--method", "sac_mdp", "--task", "door", "--output-dir", str(out)]) == 1
     assert "task='door', expected one of door_open, snap_on" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_sac_mdp_without_stable_baselines3_names_the_extra_and_writes_nothing(
+    tmp_path: Path, capsys, monkeypatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # what the import meets when not installed
+    out = tmp_path / "run"
+    argv = ["train", "--method", "sac_mdp", "--task", "door_open", "--output-dir", str(out)]
+    assert cli.main(argv) == 1
+    err = capsys.readouterr().err
+    assert "the sac_mdp baseline needs stable_baselines3" in err and "'lerobot_policy_seq2seq[rl]'" in err
     assert not out.exists()
 
 

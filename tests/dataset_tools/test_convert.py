@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import json
 import re
+import sys
 
 import h5py
 import numpy as np
@@ -389,3 +390,14 @@ def test_existing_target_not_overwritten(tmp_path, capsys):
     )
     assert not (tmp_path / "out" / "keep.txt").exists()
     assert validate(tmp_path / "out").ok
+
+
+def test_hdf5_without_h5py_names_the_extra(tmp_path, capsys, monkeypatch):
+    h5 = tmp_path / "d.hdf5"
+    with h5py.File(h5, "w") as f:
+        f["data/demo_0/actions"] = np.zeros((10, 6))
+    monkeypatch.setitem(sys.modules, "h5py", None)  # what `import h5py` meets when it is not installed
+    err = _convert_fails(tmp_path, capsys, [h5], tabular_mapping())
+    assert "reading HDF5 logs needs h5py, which is not installed" in err
+    assert "pip install 'lerobot_policy_seq2seq[hdf5]'" in err
+    assert not (tmp_path / "out").exists()
