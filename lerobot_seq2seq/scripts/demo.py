@@ -34,7 +34,8 @@ from lerobot_seq2seq.harness.checkpoints import load_checkpoint
 from lerobot_seq2seq.harness.evaluation import EvalConfig, evaluate
 from lerobot_seq2seq.harness.tasks import TaskError, task_spec
 from lerobot_seq2seq.harness.training import config_for, train
-from lerobot_seq2seq.scripts.replay import Output, send, trace_from_rollout
+from lerobot_seq2seq.viz.rerun_log import Output, send
+from lerobot_seq2seq.viz.trace import trace_from_rollout
 
 
 def _stage(n: int, total: int, text: str) -> None:

@@ -55,7 +55,7 @@ def test_toy_task_goes_through_record_eval_and_replay(toy: TaskSpec, tmp_path: P
     from dataset_tools.record import record
     from dataset_tools.validate import validate
     from lerobot_seq2seq.harness.evaluation import EvalConfig, evaluate
-    from lerobot_seq2seq.scripts import replay
+    from lerobot_seq2seq.viz.trace import trace_from_dataset
 
     # LeRobot's EnvConfig, generated from the spec (lerobot-eval --env.type=toy_press)
     cfg = EnvConfig.get_choice_class("toy_press")()
@@ -72,7 +72,7 @@ def test_toy_task_goes_through_record_eval_and_replay(toy: TaskSpec, tmp_path: P
     assert set(out["episodes"][0]["metrics"]) == {"min_centre_offset"}
     assert out["episodes"][0]["metrics"]["min_centre_offset"] < 0.015
 
-    trace = replay.trace_from_dataset(root, 0)
+    trace = trace_from_dataset(root, 0)
     assert trace.scene is not None and trace.scene.task == "toy_press"
     assert [s.name for s in trace.scene.shapes] == ["plate"]
     assert sim_envs.get_task("toy_press") is toy
