@@ -24,8 +24,9 @@ import sim_envs
 from dataset_tools import schema
 from dataset_tools.reader import read_episodes
 from dataset_tools.validate import validate
+from lerobot_seq2seq.harness import dagger as dg
 from lerobot_seq2seq.harness.rollout import recorded_seeds
-from lerobot_seq2seq.scripts import dagger as dg
+from lerobot_seq2seq.scripts import dagger as cli
 from lerobot_seq2seq.teleop_expert import TeleopExpert
 from sim_envs.experts import run_expert_episode
 from sim_envs.experts.base import Expert
@@ -246,15 +247,15 @@ def test_settings_and_targets_are_checked(tmp_path, reference, capsys):
     with pytest.raises(dg.DaggerError, match=re.escape("expected --key=value (e.g. --policy.dim_model=64)")):
         dg.DaggerConfig(env="door_open", root=tmp_path / "d", output_dir=tmp_path / "o", train_args=("x",))
     args = ["--root", str(ref_cfg.root), "--output-dir", str(ref_cfg.output_dir), "--no-progress"]
-    assert dg.main(args) == dg.EXIT_ERROR
+    assert cli.main(args) == cli.EXIT_ERROR
     assert (
         "already exist: pass --resume to continue that run, --overwrite to start over"
         in capsys.readouterr().err
     )
     assert len(sidecar(ref_cfg.root)) == 5  # untouched
-    assert dg.main(["--root", str(tmp_path / "d"), "--output-dir", str(tmp_path / "o"), "--resume"]) == 1
+    assert cli.main(["--root", str(tmp_path / "d"), "--output-dir", str(tmp_path / "o"), "--resume"]) == 1
     assert "nothing to resume: no " in capsys.readouterr().err
-    assert dg.main([*args, "--resume", "--seed", "3"]) == 1
+    assert cli.main([*args, "--resume", "--seed", "3"]) == 1
     assert "--resume with seed=3, but the run in" in capsys.readouterr().err
     mine = tmp_path / "out" / "notes.txt"  # --overwrite removes the dataset and the run's own files only
     mine.parent.mkdir()
@@ -265,7 +266,9 @@ def test_settings_and_targets_are_checked(tmp_path, reference, capsys):
     dg.Dagger(cfg, trainer=FakeTrainer(), make_learner=learners())
     assert mine.read_text() == "keep" and not (tmp_path / "out" / dg.LOG_FILE).exists()
     assert not (tmp_path / "data").exists()
-    assert dg.main(["--env", "nope", "--root", str(tmp_path / "d"), "--output-dir", str(tmp_path / "o")]) == 1
+    assert (
+        cli.main(["--env", "nope", "--root", str(tmp_path / "d"), "--output-dir", str(tmp_path / "o")]) == 1
+    )
     assert "--env 'nope' is not a task; expected one of door_open, snap_on" in capsys.readouterr().err
 
 
@@ -377,7 +380,7 @@ def test_a_tiny_real_run_through_lerobot_train(tmp_path, capsys):
         "--max-demos", "3", "--initial-steps", "4", "--finetune-steps", "2", "--batch-size", "4",
         "--policy.dim_model=32", "--policy.dim_feedforward=64", "--num_workers=0",
     ]  # fmt: skip
-    assert dg.main(args) == dg.EXIT_OK
+    assert cli.main(args) == cli.EXIT_OK
     printed = capsys.readouterr().out
     assert "[dagger door_open] iteration 1 (seed 2): policy " in printed and "interaction steps" in printed
     rows = sidecar(root)
