@@ -1,1 +1,2 @@
-"""Command-line entry points: `seq2seq-eval` (eval.py) and the replay tool (replay.py)."""
+"""Command-line entry points, each a thin front-end over the library (harness/, viz/, exp/): seq2seq-eval,
+-replay, -demo, -dagger, -select, -exp and -serve-config."""
