@@ -25,7 +25,7 @@ under `out/data/<task>_n<N>`); a checkpoint is `<root>/runs/<folder>/seed<S>`, a
 from __future__ import annotations
 
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -100,19 +100,8 @@ class Spec:
         return self.out / f"{self.name}.records.json"
 
 
-KEYS = {
-    "name",
-    "task",
-    "out",
-    "variants",
-    "seeds",
-    "demos",
-    "data_randomize",
-    "steps",
-    "eval_episodes",
-    "cells",
-}
-CELL_KEYS = {"name", "randomize", "zero_wrench", "policy_set", "dir"}
+KEYS = {f.name for f in fields(Spec)}  # the keys a spec file may hold: its fields
+CELL_KEYS = {f.name for f in fields(Cell)}
 
 
 def _check_randomize(value: Any, where: str, problems: list[str]) -> None:
